@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import dataclasses
+import datetime
+import json
+
 #: The longest value a message shows whole: a hostile file's 10**400 or 10000-entry list is cut to one readable line.
 SHOWN_CHARS = 60
 
@@ -44,29 +48,132 @@ class SceneError(ValueError):
         return SceneError(source, field, self.problem)
 
     def __str__(self) -> str:
-        parts = [self.source, self.field, self.problem] if self.field else [self.source, self.problem]
-        return ": ".join(parts)
+        field = cut(self.field) if len(self.field) > 4 * SHOWN_CHARS else self.field
+        parts = [self.source, field, self.problem] if field else [self.source, self.problem]
+        return printable(": ".join(parts))
 
 
-def shown(value) -> str:
-    """``value`` as a message shows it: its ``repr``, cut to :data:`SHOWN_CHARS` characters.
+def printable(text: str) -> str:
+    r"""``text`` with every character a terminal would act on (escape sequences, newlines, bidi controls) escaped.
 
     Examples
     --------
-    >>> shown([1, 2])
-    '[1, 2]'
+    >>> printable("a\x1b[31mred\nline \u202e ä")
+    'a\\x1b[31mred\\nline \\u202e ä'
+    """
+    return "".join(ch if ch.isprintable() or ch == " " else ascii(ch)[1:-1] for ch in text)
+
+
+class Unrepresentable(float):
+    """A float literal of a scene file that float64 cannot hold: ``1e-400`` (read as 0) or ``1e400`` (inf).
+
+    The value is the float it reads as; :attr:`text` is what the file said, so
+    a message can show it (:func:`shown`).
+    """
+
+    text: str
+
+    def __new__(cls, text: str):
+        value = super().__new__(cls, text)
+        value.text = text
+        return value
+
+    def __reduce__(self):
+        return Unrepresentable, (self.text,)
+
+    @property
+    def why(self) -> str:
+        """``1e-400 (below the smallest float64, read as 0)``."""
+        return f"{self.text} ({'below the smallest float64, read as 0' if self == 0 else 'beyond the float64 range'})"
+
+
+def read_float(text: str) -> float:
+    """A TOML float literal: a ``float``, or an :class:`Unrepresentable` where float64 loses it (``parse_float``).
+
+    Examples
+    --------
+    >>> read_float("1.5"), read_float("1e-400").why
+    (1.5, '1e-400 (below the smallest float64, read as 0)')
+    """
+    value = float(text)
+    digits = text.lower().split("e")[0]
+    lost = (value == 0 and any(c in "123456789" for c in digits)) or (value in (float("inf"), float("-inf"))
+                                                                    and "inf" not in text.lower())
+    return Unrepresentable(text) if lost else value
+
+
+def shown(value) -> str:
+    """``value`` as a message shows it: as a scene file writes it (TOML), cut to :data:`SHOWN_CHARS` characters.
+
+    Examples
+    --------
+    >>> shown([1, 2]), shown(True), shown(None), shown({"a": "x"})
+    ('[1, 2]', 'true', 'nothing', '{a = "x"}')
     >>> shown(10**400)
     'an integer of 401 digits'
     >>> shown(list(range(100)))
-    '[0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, ... (390 characters)'
+    '[0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, ... (100 entries)'
+    >>> shown(datetime.date(1979, 5, 27))
+    '1979-05-27 (a date)'
     """
-    if isinstance(value, int) and not isinstance(value, bool) and abs(value) >= 10**SHOWN_CHARS:
-        return f"an integer of {len(str(abs(value)))} digits" if value.bit_length() < 14000 else "a huge integer"
     try:
-        text = repr(value)
+        text = _toml(value, 0)
     except (ValueError, RecursionError):
         return f"a {type(value).__name__}"
+    if len(text) > SHOWN_CHARS and isinstance(value, (list, tuple, dict)):
+        head = text[:SHOWN_CHARS - 20]
+        head = head.rsplit(", ", 1)[0] + ", " if ", " in head else head
+        return f"{head}... ({len(value)} entries)"
     return cut(text)
+
+
+def _toml(value, depth: int) -> str:
+    """``value`` as TOML text; the parts of a long array or table stop once past :data:`SHOWN_CHARS`."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if value is None:
+        return "nothing"
+    if isinstance(value, Unrepresentable):
+        return value.text
+    if isinstance(value, int):
+        if abs(value) >= 10**SHOWN_CHARS:
+            return f"an integer of {len(str(abs(value)))} digits" if value.bit_length() < 14000 else "a huge integer"
+        return str(value)
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, str):
+        return json.dumps(value, ensure_ascii=False)
+    if isinstance(value, (datetime.date, datetime.time)):
+        kind = "a date and time" if isinstance(value, datetime.datetime) else \
+            "a date" if isinstance(value, datetime.date) else "a time of day"
+        return f"{value.isoformat()} ({kind})"
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return f"a {type(value).__name__}"
+    if depth > 20:
+        return "..."
+    if isinstance(value, dict):
+        items = _parts((f"{_key(k)} = {_toml(v, depth + 1)}" for k, v in value.items()), len(value))
+        return "{" + items + "}"
+    if isinstance(value, (list, tuple)):
+        return "[" + _parts((_toml(v, depth + 1) for v in value), len(value)) + "]"
+    return f"a {type(value).__name__}"
+
+
+def _parts(texts, count: int) -> str:
+    """``texts`` joined by commas, stopping once past :data:`SHOWN_CHARS` (the cut says how long it was)."""
+    shown_parts, length = [], 0
+    for text in texts:
+        shown_parts.append(text)
+        length += len(text) + 2
+        if length > 4 * SHOWN_CHARS:
+            break
+    joined = ", ".join(shown_parts)
+    return joined if len(shown_parts) == count else f"{joined}, ..."
+
+
+def _key(key) -> str:
+    text = str(key)
+    return text if text.replace("_", "").replace("-", "").isalnum() and text.isascii() else json.dumps(text)
 
 
 def cut(text: str) -> str:

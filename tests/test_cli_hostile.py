@@ -67,7 +67,7 @@ HOSTILE_FILES = {
     "byte-order mark and a mistake": (b"\xef\xbb\xbf[camera]\nfocal_length = 0\n", ["camera.focal_length", "> 0"]),
     "not UTF-8": (b"[camera]\nfocal_length = \xff\n", ["not UTF-8"]),
     "a long list is cut": ("[[spheres]]\ncenter = [" + ", ".join(["1"] * 5000) + "]\nradius = 1",
-                           ["list of 3 numbers", "characters)"]),
+                           ["list of 3 numbers", "(5000 entries)"]),
 }
 
 
