@@ -7,8 +7,13 @@ command, the argument and what was wrong) and exit code 2.
 The registry of subcommands sits above every layer it runs (``reference``,
 ``figures``, ``validation``), so none of them knows its consumers. Each
 subcommand's code is imported only when it runs, so ``raycast render`` never
-imports mitsuba. A user's mistake (:class:`~reference.errors.SceneError`)
-ends with one line on stderr and exit code 2, and no output file.
+imports mitsuba; importing this module imports nothing of the project, so a
+Ctrl-C at any moment of start-up is one line. A user's mistake
+(:class:`~reference.errors.SceneError`) ends with one line on stderr and exit
+code 2, and no output file. An output path that is one of the command's inputs
+(the same file, after links) is such a mistake, found before any work.
+SIGTERM and SIGHUP end a command as Ctrl-C does: one line, the temporary file of
+a write removed, exit code 128 + the signal's number.
 """
 
 from __future__ import annotations
@@ -16,10 +21,9 @@ from __future__ import annotations
 import argparse
 import importlib
 import math
+import signal
 import sys
-
-from reference.errors import SceneError
-from reference.scene import MAX_RESOLUTION
+from contextlib import contextmanager
 
 #: subcommand -> "module:function" that runs it with the parsed arguments.
 _RUNNERS = {
@@ -36,6 +40,10 @@ _RUNNERS = {
 
 #: What ``raycast`` exits with, the same for every subcommand (README, "Exit codes").
 EXIT_OK, EXIT_CHECK_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+#: The signals that end a command as Ctrl-C does (exit code 128 + the signal's number: 143, 129).
+TERMINATING = ("SIGTERM", "SIGHUP")
+#: How every ``--help`` says what happens to an output that is a symbolic link.
+LINKS = "An output that is a symbolic link is written through: the link stays and its target gets the new file."
 #: The largest ``--spp`` of ``validate shading``: 256^2 samples per pixel.
 MAX_SPP = 65536
 
@@ -59,6 +67,8 @@ def _checked(check, name: str):
     """
 
     def convert(text: str):
+        from reference.errors import SceneError
+
         try:
             return check(text)
         except SceneError as error:
@@ -136,6 +146,8 @@ def _version() -> str:
 
 def _command(sub, name: str, summary: str, description: str):
     """A subcommand with its one-line ``summary`` (in ``raycast --help``) and its ``--help`` description."""
+    if LINKS not in description:
+        description = f"{description} {LINKS}"
     return sub.add_parser(name, help=summary, description=f"{summary[0].upper()}{summary[1:]}. {description}")
 
 
@@ -146,9 +158,12 @@ def build_parser() -> argparse.ArgumentParser:
     of render: ``RENDER_OUTPUT``), so its path is checked while the arguments
     are parsed, before any work.
     """
+    from reference.scene import MAX_RESOLUTION
+
     parser = Parser(prog="raycast", description="A NumPy reference renderer of the report's ray caster of "
                     "spheres, cross-checked against Mitsuba 3. Exit codes: 0 ok, 1 a check failed, 2 a usage or "
-                    "input error, 130 interrupted.")
+                    "input error (an output that is one of the inputs included), 130 interrupted, 143 and 129 "
+                    f"terminated (SIGTERM, SIGHUP). {LINKS}")
     parser.add_argument("--version", action="version", version=f"raycast {_version()}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     scene_help = "scene file (TOML; README, 'The scene file')"
@@ -157,7 +172,7 @@ def build_parser() -> argparse.ArgumentParser:
                       "PNG: 8-bit, clipped to [0, 1]; EXR: linear float32 RGB, unclipped; NPZ: the arrays image, z, "
                       "sphere and normal, and backend: which backend ran (numpy, or with render.backend=drjit the "
                       "Dr.Jit device: drjit llvm or drjit cuda; python -c \"import numpy; print(numpy.load('OUT.npz')"
-                      "['backend'])\"). Every write is atomic: a failed run leaves no file.")
+                      "['backend'])\"). Every write is atomic: a failed run leaves no file. " + LINKS)
     render.add_argument("scene", metavar="SCENE", help=scene_help)
     render.add_argument("-o", "--out", required=True, type=RENDER_OUTPUT, metavar="OUT",
                         help="output file: .png, .exr or .npz (its folder must exist)")
@@ -259,6 +274,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def run_render(args) -> int:
     """``raycast render SCENE -o OUT``: render one scene file."""
+    from reference.errors import SceneError
     from reference.output import check_output_path, outputs_for, write_render
     from reference.render import render
     from reference.scenefile import load_scene
@@ -288,20 +304,112 @@ def _notice_overflow(scene, image) -> None:
               f"(render.numerics = \"{settings.numerics}\": {_OVERFLOW[settings.numerics]})", file=sys.stderr)
 
 
+class Terminated(BaseException):
+    """A termination signal (:data:`TERMINATING`) raised as an exception, so every ``finally`` runs (a partial
+    output file is removed, :func:`reference.output.atomic_path`), as for ``KeyboardInterrupt``."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _raise_terminated(signum, frame):
+    raise Terminated(signum)
+
+
+@contextmanager
+def _termination_raises():
+    """Within the block, the :data:`TERMINATING` signals raise :class:`Terminated` (main thread only)."""
+    previous = {}
+    try:
+        for name in TERMINATING:
+            number = getattr(signal, name, None)
+            if number is not None:
+                previous[number] = signal.signal(number, _raise_terminated)
+    except ValueError:  # not the main thread: signals stay as they are
+        pass
+    try:
+        yield
+    finally:
+        for number, handler in previous.items():
+            signal.signal(number, handler)
+
+
+def _interrupted(error: BaseException) -> bool:
+    """Whether ``error`` is Ctrl-C, also where a C extension's import wrapped it in a ``SystemError``
+    ("<built-in function __import__> returned a result with an exception set")."""
+    if isinstance(error, KeyboardInterrupt):
+        return True
+    return isinstance(error, SystemError) and isinstance(error.__cause__ or error.__context__, KeyboardInterrupt)
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``raycast`` console script."""
+    """Entry point of the ``raycast`` console script.
+
+    Ctrl-C at any moment (start-up included) is one line and exit code 130;
+    SIGTERM and SIGHUP one line and 128 + the signal's number.
+    """
+    prog = ["raycast"]
+    with _termination_raises():
+        try:
+            return _main(argv, prog)
+        except Terminated as stop:
+            print(f"{prog[0]}: terminated ({signal.Signals(stop.signum).name})", file=sys.stderr)
+            return 128 + stop.signum
+        except (KeyboardInterrupt, SystemError) as error:
+            if not _interrupted(error):
+                raise
+            print(f"{prog[0]}: interrupted", file=sys.stderr)
+            return EXIT_INTERRUPTED
+
+
+def command_inputs(key: str, args) -> dict:
+    """The files a subcommand reads, by what a message calls them: ``{"SCENE": "a.toml", ...}``.
+
+    ``raycast fit``'s target and start scene are among them, so its ``--out``
+    is checked against both here, as every subcommand's outputs are.
+    """
+    inputs = {}
+    for dest, name in (("scene", "SCENE" if key != "fit" else "--scene"), ("target", "TARGET")):
+        if getattr(args, dest, None) is not None:
+            inputs[name] = getattr(args, dest)
+    for index, path in enumerate(getattr(args, "scenes", None) or ()):
+        inputs[f"SCENE {path}" if index else "SCENE"] = path
+    if key == "figures":
+        from figures.build import SCENES
+
+        inputs.update({f"figure scene {p.name}": p for p in sorted(SCENES.glob("*.toml"))})
+    return inputs
+
+
+def command_file_outputs(key: str, args) -> dict:
+    """The output files (not folders) a subcommand's arguments name, by option: ``{"--json": "r.json"}``."""
+    outputs = {"--json": getattr(args, "json", None)}
+    if key in ("render", "fit"):
+        outputs["-o/--out" if key == "render" else "--out"] = args.out
+    return {option: path for option, path in outputs.items() if path is not None}
+
+
+def _main(argv, prog: list) -> int:
+    from reference.errors import SceneError, printable
+    from reference.output import check_not_input, protected
+
     try:
         args = build_parser().parse_args(argv)
     except SystemExit as done:  # --help, --version, or a usage error already reported in one line
         return done.code if isinstance(done.code, int) else EXIT_USAGE
     key = args.command if args.command != "validate" else f"validate {args.kind}"
+    prog[0] = f"raycast {key}"
     module, function = _RUNNERS[key].split(":")
     try:
-        return getattr(importlib.import_module(module), function)(args) or EXIT_OK
+        inputs = command_inputs(key, args)
+        try:
+            check_not_input(command_file_outputs(key, args), inputs)
+        except SceneError as error:
+            print(printable(f"{prog[0]}: {error} (see {prog[0]} --help)"), file=sys.stderr)
+            return EXIT_USAGE
+        with protected(inputs.values()):
+            return getattr(importlib.import_module(module), function)(args) or EXIT_OK
     except SceneError as error:
-        print(error, file=sys.stderr)
+        print(printable(str(error)), file=sys.stderr)
         return EXIT_USAGE
-    except KeyboardInterrupt:
-        print(f"raycast {key}: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
-

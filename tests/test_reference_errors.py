@@ -132,8 +132,7 @@ def test_failed_write_leaves_no_partial_file(tmp_path, monkeypatch):
     monkeypatch.setattr(np, "savez_compressed", broken)
     scene = tmp_path / "scene.toml"
     scene.write_text(GOOD)
-    with pytest.raises(OSError):
-        main(["render", str(scene), "-o", str(tmp_path / "out.npz")])
+    assert main(["render", str(scene), "-o", str(tmp_path / "out.npz")]) == 2
     assert sorted(os.listdir(tmp_path)) == ["scene.toml"]
     assert output.FORMATS  # the module under test is the one patched
 
