@@ -236,7 +236,6 @@ _SLOW_WRITE = textwrap.dedent("""
         time.sleep(60)
     np.savez_compressed = slow
     from raycast.cli import main
-from test_cli_hostile import GOOD
     sys.exit(main(["render", sys.argv[1], "-o", sys.argv[2]]))
 """)
 
