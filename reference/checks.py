@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import SceneError, shown
+from .errors import SceneError, Unrepresentable, cut, shown
 
 #: A direction whose length is within this of 1 is kept as it is, not divided by its length again.
 UNIT_TOLERANCE = 16 * 2.0**-52
@@ -28,25 +28,32 @@ def check_keys(table: dict, known: tuple[str, ...], where: str, source: str) -> 
     """Unknown keys are errors, with the nearest known key suggested."""
     for key in table:
         if key not in known:
-            near = difflib.get_close_matches(key, known, n=1)
+            if not isinstance(key, str):
+                raise SceneError(source, where, f"a key must be a name, got {shown(key)}")
+            near = difflib.get_close_matches(key, known, n=1) if len(key) < 100 else []
             hint = f" (did you mean {near[0]!r}?)" if near else f" (known: {', '.join(known)})"
+            key = cut(key)
             raise SceneError(source, f"{where}.{key}" if where else key, f"unknown key{hint}")
 
 
 def number(value: Any, where: str, source: str, *, gt=None, ge=None, what="a number") -> float:
-    """A finite real number (not a bool), as ``float``; ``gt``/``ge``: a lower bound."""
+    """A finite real number (not a bool), as ``float``; ``gt``/``ge``: a lower bound.
+
+    A literal float64 cannot hold (``1e-400``, ``1e400``) is shown as written, with what it reads as.
+    """
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise SceneError(source, where, f"must be {what}, got {shown(value)}")
+    given = value.why if isinstance(value, Unrepresentable) else None
     try:
         value = float(value)
     except OverflowError:
         raise SceneError(source, where, f"must be finite, got {shown(value)}, beyond the float range") from None
     if not math.isfinite(value):
-        raise SceneError(source, where, f"must be finite, got {value}")
+        raise SceneError(source, where, f"must be finite, got {given or value}")
     if gt is not None and not value > gt:
-        raise SceneError(source, where, f"must be > {gt:g}, got {value:g}")
+        raise SceneError(source, where, f"must be > {gt:g}, got {given or format(value, 'g')}")
     if ge is not None and not value >= ge:
-        raise SceneError(source, where, f"must be >= {ge:g}, got {value:g}")
+        raise SceneError(source, where, f"must be >= {ge:g}, got {given or format(value, 'g')}")
     return value
 
 
@@ -62,8 +69,10 @@ def integer(value: Any, where: str, source: str, *, lo: int, hi: int) -> int:
 
 def choice(value: Any, options: tuple[str, ...], where: str, source: str) -> str:
     """One of ``options``."""
-    if value not in options:
-        listed = " or ".join(f'"{o}"' for o in options)
+    listed = " or ".join(f'"{o}"' for o in options)
+    if value is None:
+        raise SceneError(source, where, f"is required: {listed}")
+    if not isinstance(value, str) or value not in options:
         raise SceneError(source, where, f"must be {listed}, got {shown(value)}")
     return value
 

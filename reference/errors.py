@@ -107,8 +107,8 @@ def shown(value) -> str:
 
     Examples
     --------
-    >>> shown([1, 2]), shown(True), shown(None), shown({"a": "x"})
-    ('[1, 2]', 'true', 'nothing', '{a = "x"}')
+    >>> shown([1, 2]), shown(True), shown(None), shown({"a": 1})
+    ('[1, 2]', 'true', 'nothing', '{a = 1}')
     >>> shown(10**400)
     'an integer of 401 digits'
     >>> shown(list(range(100)))
@@ -142,7 +142,7 @@ def _toml(value, depth: int) -> str:
     if isinstance(value, float):
         return repr(value)
     if isinstance(value, str):
-        return json.dumps(value, ensure_ascii=False)
+        return repr(value)
     if isinstance(value, (datetime.date, datetime.time)):
         kind = "a date and time" if isinstance(value, datetime.datetime) else \
             "a date" if isinstance(value, datetime.date) else "a time of day"

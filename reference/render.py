@@ -76,6 +76,8 @@ def render(scene: Scene, outputs=OUTPUTS, *, footprint_culling: bool = True, pro
     :func:`reference.drjit_render.render` instead: the same result, as one
     Dr.Jit kernel (``footprint_culling`` and ``progress`` do not apply).
     """
+    if isinstance(outputs, str):  # "image" would be read as the letters i, m, a, g, e
+        raise ValueError(f"outputs must be a sequence of names, e.g. ({outputs!r},); got the string {outputs!r}")
     unknown = set(outputs) - set(OUTPUTS)
     if unknown:
         raise ValueError(f"unknown outputs {sorted(unknown)}; choose from {OUTPUTS}")

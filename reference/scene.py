@@ -13,7 +13,9 @@ a :class:`CameraSpaceScene` (:func:`reference.camera.move_universe`).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields, MISSING
+from dataclasses import dataclass, field, fields, is_dataclass, MISSING
+
+import numpy as np
 
 from .albedo import Albedo, Constant, Stripes, albedo_entries
 from .checks import boolean, choice, integer, number, rgb, unit, vec3
@@ -34,6 +36,11 @@ MAX_SAMPLES = 64
 #: The renderers of ``render.backend``: NumPy (:mod:`reference.render`, the definition) or Dr.Jit
 #: (:mod:`reference.drjit_render`, the same equations as one kernel).
 BACKENDS = ("numpy", "drjit")
+#: The magnitudes float32 holds at full precision: its smallest normal and its largest finite number. With
+#: ``render.precision = "float32"`` a scene's every nonzero number must lie within (README, "The scene file").
+FLOAT32_RANGE = (float(np.finfo(np.float32).tiny), float(np.finfo(np.float32).max))
+#: Fields that hold unit directions: a component below float32's range is 0 to its rounding, and is allowed.
+UNIT_FIELDS = ("direction", "axis")
 
 
 def _store(instance, name: str, value) -> None:
@@ -222,7 +229,10 @@ class Scene:
             if not isinstance(getattr(self, name), kind):
                 raise SceneError(self.source, name, f"must be a {kind.__name__}, got {shown(getattr(self, name))}")
         for name, kind in (("spheres", Sphere), ("lights", Light)):
-            items = tuple(getattr(self, name))
+            items = getattr(self, name)
+            if not isinstance(items, (list, tuple)):
+                raise SceneError(self.source, name, f"must be a list of {kind.__name__}, got {shown(items)}")
+            items = tuple(items)
             for i, item in enumerate(items):
                 if not isinstance(item, kind):
                     raise SceneError(self.source, f"{name}[{i}]", f"must be a {kind.__name__}, got {shown(item)}")
@@ -236,6 +246,39 @@ class Scene:
                 f"{n} x {m} pixels at render.samples = {samples} is "
                 f"{n * m * samples**2} samples, more than the {MAX_SAMPLES_TOTAL} allowed",
             )
+
+
+def _numbers(value, where: str, unit: bool = False):
+    """Every float of a scene value, with its field path and whether it is a unit direction's component."""
+    if isinstance(value, float):
+        yield where, value, unit
+    elif isinstance(value, (list, tuple)):
+        for i, item in enumerate(value):
+            yield from _numbers(item, f"{where}[{i}]", unit)
+    elif is_dataclass(value) and not isinstance(value, type):
+        for f in fields(value):
+            if f.name != "source":
+                yield from _numbers(getattr(value, f.name), f"{where}.{f.name}" if where else f.name,
+                                    f.name in UNIT_FIELDS)
+
+
+def check_float32(scene: Scene) -> None:
+    """A :class:`SceneError` for the first nonzero number of ``scene`` outside :data:`FLOAT32_RANGE`.
+
+    Cast to float32 it would be inf, or 0 or a subnormal (which the Dr.Jit backend flushes to 0): a sphere
+    would vanish, or a weight be lost, without a word. Unit directions may hold tiny components. The scene
+    file applies it to every scene with ``render.precision = "float32"``
+    (:func:`reference.scenefile.scene_from_dict`); a scene built in code may call it, and the stability
+    study, which renders such values on purpose, does not.
+    """
+    tiny, huge = FLOAT32_RANGE
+    for where, value, unit in _numbers(scene, ""):
+        size = abs(value)
+        if size > huge or (0 < size < tiny and not unit):
+            side = (f"beyond float32's largest number, {huge:.3g}" if size > huge
+                    else f"below float32's smallest normal number, {tiny:.3g}")
+            raise SceneError(scene.source, where, f"is {value:g}, {side}: render.precision = \"float32\" holds "
+                             f"only magnitudes {tiny:.3g} to {huge:.3g} (or 0); use float64")
 
 
 @dataclass(frozen=True)

@@ -20,8 +20,8 @@ from pathlib import Path
 from typing import Any
 
 from .checks import check_keys, choice, rgb
-from .errors import SceneError, cut, shown
-from .scene import Bloom, Blur, Camera, Light, RenderSettings, Scene, Sphere, Stripes
+from .errors import SceneError, cut, read_float, shown
+from .scene import Bloom, Blur, Camera, Light, RenderSettings, Scene, Sphere, Stripes, check_float32
 
 _TOP_KEYS = ("camera", "render", "spheres", "lights")
 _CAMERA_KEYS = tuple(f.name for f in fields(Camera))
@@ -116,7 +116,7 @@ def opening_comment(text: str) -> str:
 def parse_toml(text: str, source: str) -> dict:
     """``text`` as TOML, no deeper than :data:`MAX_NESTING`; a :class:`SceneError` for anything else."""
     try:
-        data = tomllib.loads(text)
+        data = tomllib.loads(text, parse_float=read_float)
     except tomllib.TOMLDecodeError as error:
         raise SceneError(source, "", f"invalid TOML: {error}") from None
     except RecursionError:
@@ -159,7 +159,7 @@ def apply_override(data: dict, override: str, source: str) -> dict:
         if not error.problem.startswith("invalid TOML: "):
             raise
         value = text.strip()
-    path = _field_path(key)
+    path = _field_path(key, given)
     data = copy.deepcopy(data)
     defaults = scene_to_dict(Scene())
     node: Any = data
@@ -168,24 +168,36 @@ def apply_override(data: dict, override: str, source: str) -> dict:
         nxt = path[depth + 1]
         default = _child(default, part)
         if isinstance(part, int):
-            if not isinstance(node, list) or part >= len(node):
-                raise SceneError(given, _path(path), f"no element {part} to override")
+            _check_element(node, part, path[:depth], given, path)
             node = node[part]
         else:
             if not isinstance(node, dict):
-                raise SceneError(given, _path(path), "path does not name a table")
+                raise SceneError(given, _path(path), f"{_path(path[:depth])} is {_kind(node)}, not a table")
             if part not in node:
                 node[part] = copy.deepcopy(default) if isinstance(default, (list, dict)) else (
                     [] if isinstance(nxt, int) else {})
             node = node[part]
     last = path[-1]
     if isinstance(last, int):
-        if not isinstance(node, list) or last >= len(node):
-            raise SceneError(given, _path(path), f"no element {last} to override")
+        _check_element(node, last, path[:-1], given, path)
     elif not isinstance(node, dict):
-        raise SceneError(given, _path(path), "path does not name a table")
+        raise SceneError(given, _path(path), f"{_path(path[:-1])} is {_kind(node)}, not a table")
     node[last] = value
     return data
+
+
+def _check_element(node, index: int, above: list, given: str, path: list) -> None:
+    """A :class:`SceneError` (at the override's ``path``) unless ``node`` (at ``above``) has an element ``index``."""
+    if not isinstance(node, list):
+        raise SceneError(given, _path(path), f"{_path(above)} is {_kind(node)}, not a list")
+    if index >= len(node):
+        raise SceneError(given, _path(path), f"no element {index} to override ({_path(above)} has "
+                         f"{len(node)}: 0 to {len(node) - 1})" if node else f"no element {index}: {_path(above)} is empty")
+
+
+def _kind(node) -> str:
+    """What a message calls ``node``: ``a table``, ``a list``, ``the value 5``."""
+    return "a table" if isinstance(node, dict) else "a list" if isinstance(node, list) else f"the value {shown(node)}"
 
 
 def _given(override: str) -> str:
@@ -193,9 +205,43 @@ def _given(override: str) -> str:
     return f"--set {cut(override)}"
 
 
-def _field_path(key: str) -> list:
-    """``spheres[0].radius`` as ``["spheres", 0, "radius"]``."""
-    return [int(p) if p.isdigit() else p for p in re.split(r"[.\[\]]+", key.strip()) if p]
+#: One step of a ``--set`` field path: ``.name`` (or the first ``name``), or ``[index]``.
+_STEP = re.compile(r"(?P<dot>\.)?(?P<name>[A-Za-z_][A-Za-z0-9_]*)|\[(?P<index>[^\]]*)\]")
+
+
+def _field_path(key: str, given: str = "--set") -> list:
+    """``spheres[0].radius`` as ``["spheres", 0, "radius"]``; a :class:`SceneError` naming ``given`` for any other form.
+
+    Examples
+    --------
+    >>> _field_path("spheres[0].center[2]")
+    ['spheres', 0, 'center', 2]
+    >>> _field_path("camera..yaw")
+    Traceback (most recent call last):
+    ...
+    reference.errors.SceneError: --set: camera..yaw: expected a field name after the '.' at character 7
+    """
+    key, path, at = key.strip(), [], 0
+    while at < len(key):
+        step = _STEP.match(key, at)
+        if step is None or (step["name"] and bool(step["dot"]) != bool(path)):
+            where = f"at character {at + 1}"
+            problem = (f"expected a field name after the '.' {where}" if key[at] == "." and path else
+                       f"expected FIELD, FIELD.NAME or FIELD[INDEX]; {shown(key[at:at + 20])} {where} is neither")
+            raise SceneError(given, cut(key), problem)
+        if step["index"] is not None:
+            index = step["index"].strip()
+            if not path:
+                raise SceneError(given, cut(key), "a field path begins with a table's name, not an index")
+            if not index.isdigit() or not index.isascii():
+                problem = ("an index counts from 0; a negative one is not supported" if index.lstrip("-").isdigit()
+                           else f"an index must be a whole number 0, 1, 2, ..., got {shown(index)}")
+                raise SceneError(given, cut(key), problem)
+            path.append(int(index))
+        else:
+            path.append(step["name"])
+        at = step.end()
+    return path
 
 
 def _child(default: Any, part):
@@ -218,7 +264,7 @@ def _blame_override(error: SceneError, overrides) -> SceneError:
     if not error.field:
         return error
     for override in reversed(overrides):
-        key = _path(_field_path(override.partition("=")[0]))
+        key = _path(_field_path(override.partition("=")[0], _given(override)))
         if _within(error.field, key) or _within(key, error.field):
             return SceneError(_given(override), error.field, error.problem)
     return error
@@ -230,7 +276,15 @@ def _within(field: str, prefix: str) -> bool:
 
 
 def scene_from_dict(data: dict, source: str = "<scene>") -> Scene:
-    """Map a parsed scene file (the TOML's dictionary) onto a :class:`Scene`."""
+    """Map a parsed scene file (the TOML's dictionary) onto a :class:`Scene`.
+
+    Anything but a dictionary of tables is a :class:`SceneError`, as a bad file is. With
+    ``render.precision = "float32"``, so is a number float32 cannot hold
+    (:func:`reference.scene.check_float32`).
+    """
+    if not isinstance(data, dict):
+        raise SceneError(source, "", f"a scene must be a table (a dict of camera, render, spheres, lights), got "
+                         f"{shown(data)}")
     check_keys(data, _TOP_KEYS, "", source)
     camera = _camera(_table(data, "camera", source), source)
     render = _render(_table(data, "render", source), source)
@@ -240,7 +294,10 @@ def scene_from_dict(data: dict, source: str = "<scene>") -> Scene:
     lights = tuple(
         _light(entry, f"lights[{i}]", source) for i, entry in enumerate(_array(data, "lights", source))
     )
-    return Scene(camera=camera, render=render, spheres=spheres, lights=lights, source=source)
+    scene = Scene(camera=camera, render=render, spheres=spheres, lights=lights, source=source)
+    if render.precision == "float32":
+        check_float32(scene)
+    return scene
 
 
 def scene_to_dict(scene: Scene) -> dict:
