@@ -145,11 +145,18 @@ def choose_variant(requested: str | None = None, preferred: tuple[str, ...] = PR
 
 
 def use_variant(name: str):
-    """Set Mitsuba's variant to ``name`` and return the ``mitsuba`` module."""
+    """Set Mitsuba's variant to ``name`` and return the ``mitsuba`` module.
+
+    Mitsuba's log is cut to its errors: its warnings are ANSI-coloured lines on
+    stdout (``WARN [Sphere] 'to_world' transform shouldn't contain non-uniform
+    scaling!`` for a radius of 1e-12, which is uniform), and a command says what
+    matters in its own words.
+    """
     prepare_libllvm()
     import mitsuba as mi
 
     mi.set_variant(name)
+    mi.set_log_level(mi.LogLevel.Error)
     return mi
 
 

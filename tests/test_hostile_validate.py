@@ -1,0 +1,74 @@
+"""raycast validate on hostile scenes: outside Mitsuba's range is reported as not tested, a scene given twice is
+checked twice, and success is quiet (no Mitsuba log lines, no NumPy warnings)."""
+
+import json
+
+import pytest
+
+from validation_fixtures import require_mitsuba
+
+require_mitsuba()
+
+from raycast.cli import main  # noqa: E402
+from validation.runner import outside_mitsuba, scene_names  # noqa: E402
+
+pytestmark = pytest.mark.validation
+
+SCENE = """
+[camera]
+resolution = [6, 6]
+[[spheres]]
+center = [0, 0, {z}]
+radius = {r}
+[[lights]]
+{light}
+"""
+HUGE = SCENE.format(z="1e300", r="1e299", light="direction = [1, 1, -1]")
+SCALED_UP = SCENE.format(z="5e200", r="1e200", light="position = [-3e200, 0, 0]")
+SCALED_DOWN = SCENE.format(z="5e-200", r="1e-200", light="position = [-3e-200, 0, 0]")
+TINY = SCENE.format(z="5e-12", r="1e-12", light="direction = [1, 1, -1]")
+
+
+@pytest.mark.parametrize("kind", ["geometry", "shading"])
+@pytest.mark.parametrize("text", [HUGE, SCALED_UP, SCALED_DOWN], ids=["centre 1e300", "scaled 1e200", "scaled 1e-200"])
+def test_a_scene_outside_mitsubas_range_is_reported_as_not_tested(tmp_path, capfd, kind, text):
+    scene = tmp_path / "huge.toml"
+    scene.write_text(text)
+    out = tmp_path / "out.json"
+    assert main(["validate", kind, str(scene), "--variant", "scalar_rgb", "--json", str(out)]) == 0
+    captured = capfd.readouterr()
+    assert captured.out == "" and captured.err.startswith("huge: NOT TESTED (outside Mitsuba's range: "), captured
+    assert len(captured.err.splitlines()) == 1, captured.err
+    (result,) = json.loads(out.read_text()).values()
+    assert result["passed"] is None and "squares lengths in float32" in result["not_tested"]
+
+
+def test_mitsubas_range_is_the_lengths_float32_can_square():
+    from reference import load_scene
+
+    for text, inside in ((HUGE, False), (SCALED_UP, False), (SCALED_DOWN, False), (TINY, True),
+                         (SCENE.format(z="4e18", r="1", light="direction = [1, 1, -1]"), True),
+                         (SCENE.format(z="5", r="1", light="position = [5e18, 0, 0]"), False)):
+        scene_file = __import__("pathlib").Path(__import__("tempfile").mkdtemp()) / "s.toml"
+        scene_file.write_text(text)
+        assert (outside_mitsuba(load_scene(scene_file)) == "") == inside, text
+
+
+def test_a_scene_given_twice_is_checked_and_reported_twice(tmp_path, capfd):
+    scene = tmp_path / "b.toml"
+    scene.write_text(SCENE.format(z="5", r="1", light="direction = [1, 1, -1]"))
+    out = tmp_path / "out.json"
+    assert main(["validate", "geometry", str(scene), str(scene), "--variant", "scalar_rgb", "--json", str(out)]) == 0
+    assert list(json.loads(out.read_text())) == ["b", "b_2"]
+    lines = capfd.readouterr().err.splitlines()
+    assert [line.split(":")[0] for line in lines] == ["b", "b_2"], lines
+    assert list(scene_names(["x/b.toml", "y/b.toml", "x/b.toml", "b.toml"])) == ["x_b", "y_b", "x_b_2", "b"]
+
+
+def test_a_tiny_sphere_validates_without_mitsubas_log_lines(tmp_path, capfd):
+    scene = tmp_path / "tiny.toml"
+    scene.write_text(TINY)
+    assert main(["validate", "geometry", str(scene), "--variant", "scalar_rgb"]) == 0
+    captured = capfd.readouterr()
+    assert captured.out == "" and "WARN" not in captured.err and "\x1b" not in captured.err, captured
+    assert captured.err.startswith("tiny: pass")
