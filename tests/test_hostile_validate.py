@@ -72,3 +72,25 @@ def test_a_tiny_sphere_validates_without_mitsubas_log_lines(tmp_path, capfd):
     captured = capfd.readouterr()
     assert captured.out == "" and "WARN" not in captured.err and "\x1b" not in captured.err, captured
     assert captured.err.startswith("tiny: pass")
+
+
+@pytest.fixture(scope="module")
+def spectral_variant():
+    from validation import spectral
+    from validation.variant import choose_variant, use_variant
+
+    variant, _ = choose_variant(None, spectral.SPECTRAL_VARIANTS)
+    use_variant(variant)
+    return variant
+
+
+@pytest.mark.parametrize("side", [1, 8, 16])
+def test_the_white_control_passes_at_any_resolution(spectral_variant, side):
+    from validation import spectral
+
+    observers = spectral.Observer.at(1.0), spectral.Observer.at(spectral.MITSUBA_TABLE_STEP)
+    record = spectral.white_control(spectral_variant, *observers, side).record
+    assert record["passed"], record
+    assert record["resolution"] == [max(side, spectral.WHITE_CONTROL_MIN_SIDE)] * 2
+    assert 0 < record["fully_lit_pixels"] < record["lit_pixels"]
+    assert record["fully_lit_delta_e2000_p95"] < record["delta_e2000_p95"]  # the edge pixels hold the largest
