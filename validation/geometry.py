@@ -37,7 +37,7 @@ from reference.render import render
 from reference.scene import Scene
 
 from .bounds import SAFETY_FACTOR, Margins, Roundoff, at_sphere, margins
-from .mitsuba_scene import NEAR_CLIP, scene_extent, to_mitsuba_dict
+from .mitsuba_scene import NEAR_CLIP, load_dict, scene_extent, to_mitsuba_dict
 from .mitsuba_trace import sensor_rays, trace_front
 from .rays import contains_camera, primary_rays
 from .records import FLAG, NUMBER, OBJECT, TEXT, Field, Schema, write_text
@@ -59,7 +59,7 @@ def aov_image(mi, scene: Scene) -> tuple[np.ndarray, np.ndarray]:
     value is mapped to the sphere on whose surface its pixels' positions lie.
     """
     data = to_mitsuba_dict(scene, integrator=AOV_INTEGRATOR, spp=1, jitter=False)
-    image = np.array(mi.render(mi.load_dict(data), spp=1), dtype=np.float64)
+    image = np.array(mi.render(load_dict(data), spp=1), dtype=np.float64)
     position, shape_index = image[..., :3], np.rint(image[..., 3]).astype(np.int64)
     ours = np.full(shape_index.shape, -1, dtype=np.int64)
     hit = shape_index != 0
@@ -171,7 +171,7 @@ def check_scene(scene: Scene, variant: str, reason: str = "", *, mitsuba_side: S
     ours = render(scene, outputs=("z", "sphere", "normal"))
 
     theirs_scene = scene if mitsuba_side is None else mitsuba_side
-    mi_scene = mi.load_dict(to_mitsuba_dict(theirs_scene, integrator=AOV_INTEGRATOR))
+    mi_scene = load_dict(to_mitsuba_dict(theirs_scene, integrator=AOV_INTEGRATOR))
     loaded = time.perf_counter()
 
     # 1. camera

@@ -21,7 +21,7 @@ from reference.scene import Scene
 from reference.dynamic_range import dynamic_range_scale
 
 from . import all_lights
-from .mitsuba_scene import to_mitsuba_dict
+from .mitsuba_scene import load_dict, to_mitsuba_dict
 from .variant import use_variant
 
 
@@ -54,7 +54,7 @@ def load_direct(scene: Scene, spp: int, jitter: bool, seed: int = 0, integrator:
         all_lights.register()
     data = to_mitsuba_dict(scene, integrator=integrator, spp=spp, jitter=jitter, seed=seed)
     scale = dynamic_range_scale(scene.render, len(scene.lights))
-    return LoadedDirect(mi.load_dict(data), scale, scene.render.post, spp)
+    return LoadedDirect(load_dict(data), scale, scene.render.post, spp)
 
 
 def render_raw(loaded: LoadedDirect, seed: int = 0) -> np.ndarray:

@@ -131,6 +131,24 @@ def light_dict(light) -> dict:
     return {"type": point_no_falloff.NAME, "position": list(light.position), "intensity": strength}
 
 
+def load_dict(data: dict):
+    """``mitsuba.load_dict(data)`` on one thread (``parallel=False``): every scene of the validation is loaded so.
+
+    Mitsuba 3.9.1 instantiates a dictionary's plugins on several threads. Once in
+    a few full test runs the probe's load failed, in a fresh process, with
+    ``failed to instantiate emitter plugin of type "directional":
+    basic_string::_M_create`` (a corrupted string length), next to our Python
+    emitter, whose constructor loads a texture itself. It did not recur in
+    20,000 loads in one process nor in 200 fresh processes, so its cause is not
+    shown; the threaded instantiation is the one concurrent step of a load, and
+    on one thread it is gone. A validated scene holds a few hundred plugins at
+    most, so the cost is small.
+    """
+    import mitsuba as mi
+
+    return mi.load_dict(data, parallel=False)
+
+
 def register_plugins() -> None:
     """Register the Python plugins this translation may use with the current variant."""
     stripes_texture.register()

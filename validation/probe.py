@@ -104,7 +104,7 @@ def check(variant: str) -> str:
     import mitsuba as mi
 
     from . import all_lights
-    from .mitsuba_scene import to_mitsuba_dict
+    from .mitsuba_scene import load_dict, to_mitsuba_dict
 
     mi.set_variant(variant)
     all_lights.register()
@@ -121,7 +121,7 @@ def check(variant: str) -> str:
                    "direct": ({"type": "direct"}, 1, [len(terms) * t for t in terms])}
         tolerance = TOLERANCE
     for name, (integrator, spp, candidates) in renders.items():
-        mi_scene = mi.load_dict(to_mitsuba_dict(scene, integrator=integrator, spp=spp))
+        mi_scene = load_dict(to_mitsuba_dict(scene, integrator=integrator, spp=spp))
         pixel = np.array(mi.render(mi_scene, spp=spp), dtype=np.float64)[1, 1, :3]
         if not any(np.allclose(pixel, c, rtol=tolerance, atol=tolerance) for c in candidates):
             return f"{name} rendered {pixel.round(6).tolist()}, the closed form is " \

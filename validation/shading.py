@@ -53,7 +53,7 @@ from reference.dynamic_range import dynamic_range_scale
 from . import all_lights
 from .bounds import SAFETY_FACTOR, Roundoff, at_sphere, margins, segment_margins
 from .mitsuba_render import load_direct, render_centres, render_raw
-from .mitsuba_scene import to_mitsuba_dict
+from .mitsuba_scene import load_dict, to_mitsuba_dict
 from .mitsuba_trace import trace_front
 from .perceptual import perceptual
 from .rays import contains_camera, primary_rays
@@ -252,7 +252,7 @@ def normal_discrepancy(scene: Scene, mitsuba_side: Scene | None = None) -> Discr
     if not scene.spheres:
         return Discrepancy(ours.sphere, ours.sphere, np.zeros(ours.sphere.shape))
     theirs_scene = scene if mitsuba_side is None else mitsuba_side
-    mi_scene = mi.load_dict(to_mitsuba_dict(theirs_scene, integrator={"type": "aov", "aovs": "n:sh_normal"}))
+    mi_scene = load_dict(to_mitsuba_dict(theirs_scene, integrator={"type": "aov", "aovs": "n:sh_normal"}))
     hits = trace_front(mi, mi_scene, rays.origin, rays.direction.reshape(-1, 3))
     n, m = ours.sphere.shape
     mitsuba_sphere = hits.index.reshape(n, m)
