@@ -153,3 +153,68 @@ def test_the_spectral_probe_fails_a_render_two_percent_off_its_closed_form():
     done = run_python(code, None)
     assert done.returncode == 0, done.stderr
     assert "moment rendered" in done.stdout, done.stdout
+
+
+# --------------------------------------------------------------------------- a test run's fallbacks
+
+
+def _failing_probes(monkeypatch):
+    from validation import variant
+
+    monkeypatch.setattr(variant, "built_variants", lambda: ("scalar_rgb", "llvm_ad_rgb", "scalar_spectral",
+                                                             "llvm_ad_spectral"))
+    monkeypatch.setattr(variant, "probe", lambda name: (False, "RuntimeError: the probe's own words", {}))
+    return variant
+
+
+def test_a_fallback_is_a_warning_the_quiet_summary_shows(monkeypatch, capsys):
+    variant = _failing_probes(monkeypatch)
+    with pytest.warns(variant.FallbackWarning, match="llvm_ad_rgb: RuntimeError: the probe's own words"):
+        assert variant.choose_variant()[0] == "scalar_rgb"
+    assert capsys.readouterr().err.startswith(NOTICE)
+
+
+def test_a_fallback_to_scalar_spectral_fails_the_test_with_the_probes_reason(monkeypatch):
+    from validation.spectral import SPECTRAL_VARIANTS
+
+    variant = _failing_probes(monkeypatch)
+    with pytest.raises(variant.SlowFallbackWarning, match="llvm_ad_spectral: RuntimeError: the probe's own words"):
+        variant.choose_variant(None, SPECTRAL_VARIANTS)
+
+
+def test_the_command_line_says_a_fallback_once(tmp_path):
+    """raycast prints the notice line, and no warning besides."""
+    fake = tmp_path / "libLLVM.so.99"
+    fake.write_text("not a library\n")
+    scene = tmp_path / "s.toml"
+    scene.write_text("[camera]\nresolution = [2, 2]\n")
+    done = subprocess.run([sys.executable, "-m", "raycast", "validate", "geometry", str(scene)], capture_output=True,
+                          text=True, env=environment(str(fake)), cwd=ROOT, timeout=600)
+    assert done.returncode == 0, done.stderr
+    lines = done.stderr.splitlines()  # Dr.Jit's own jit_find_library() lines come first
+    assert [line for line in lines if NOTICE in line] == [next(line for line in lines if line.startswith(NOTICE))]
+    assert "Warning" not in done.stderr and lines[-1].startswith("s: pass"), lines
+
+
+def test_every_scene_of_the_validation_loads_on_one_thread(monkeypatch, tmp_path, capsys):
+    import mitsuba
+
+    from raycast.cli import main
+
+    calls = []
+    original = mitsuba.load_dict
+
+    def recording(data, *args, **kwargs):
+        if data.get("type") == "scene":
+            calls.append(kwargs.get("parallel", args[0] if args else True))
+        return original(data, *args, **kwargs)
+
+    monkeypatch.setattr(mitsuba, "load_dict", recording)
+    scene = tmp_path / "s.toml"
+    scene.write_text("[camera]\nresolution = [4, 4]\n[[spheres]]\ncenter = [0, 0, 5]\nradius = 1\n[[lights]]\n"
+                     "position = [0, 1, 0]\n")
+    for extra in ([], ["--spp", "1"]):
+        kind = "shading" if extra else "geometry"
+        assert main(["validate", kind, str(scene), "--variant", "scalar_rgb", *extra]) in (0, 1)
+    capsys.readouterr()
+    assert calls and set(calls) == {False}, calls

@@ -23,12 +23,31 @@ import json
 import os
 import subprocess
 import sys
+import warnings
 
 from reference.errors import SceneError
 from reference.libllvm import LIBLLVM_VARIABLE, prepare_libllvm
 
 #: The variants tried, fastest first.
 PREFERRED = ("cuda_ad_rgb", "llvm_ad_rgb", "scalar_rgb")
+
+
+class FallbackWarning(UserWarning):
+    """Mitsuba falls back from a JIT variant to a scalar one (slow); the message says why.
+
+    :func:`choose_variant` prints the same words as its one ``notice:`` line,
+    so this warning is ignored unless a filter asks for it: a test run does
+    (``tests/conftest.py``), and shows it in its warnings summary, which ``-q``
+    keeps.
+    """
+
+
+class SlowFallbackWarning(FallbackWarning):
+    """The fallback is to ``scalar_spectral``, too slow for the spectral study (its 1024 samples per pixel): the
+    test suite turns this warning into an error, so such tests fail with the probe's reason instead of crawling."""
+
+
+warnings.filterwarnings("ignore", category=FallbackWarning)  # said by the notice line; a test run shows it
 
 
 def is_scalar(variant: str) -> bool:
@@ -140,7 +159,9 @@ def choose_variant(requested: str | None = None, preferred: tuple[str, ...] = PR
         failures.append(f"{variant}: {why}")
     fallback = preferred[-1]
     reason = "; ".join(failures) + f"; {fallback}: the fallback"
-    print(f"notice: Mitsuba runs in {fallback} (slow) because {reason}", file=sys.stderr)
+    notice = f"notice: Mitsuba runs in {fallback} (slow) because {reason}"
+    print(notice, file=sys.stderr)
+    warnings.warn(notice, SlowFallbackWarning if fallback == "scalar_spectral" else FallbackWarning, stacklevel=2)
     return fallback, reason
 
 
