@@ -26,11 +26,16 @@ radius = {r}
 HUGE = SCENE.format(z="1e300", r="1e299", light="direction = [1, 1, -1]")
 SCALED_UP = SCENE.format(z="5e200", r="1e200", light="position = [-3e200, 0, 0]")
 SCALED_DOWN = SCENE.format(z="5e-200", r="1e-200", light="position = [-3e-200, 0, 0]")
-TINY = SCENE.format(z="5e-12", r="1e-12", light="direction = [1, 1, -1]")
+TINY = SCENE.format(z="5", r="1e-12", light="direction = [1, 1, -1]")
+NEAR = SCENE.format(z="5e-12", r="1e-12", light="direction = [1, 1, -1]")
+WIDE = SCENE.format(z="5", r="1", light="direction = [1, 1, -1]").replace("[camera]", "[camera]\nfocal_length = 1e-300")
+BRIGHT = SCENE.format(z="5", r="1", light="direction = [1, 1, -1]\nintensity = 1e308")
 
 
 @pytest.mark.parametrize("kind", ["geometry", "shading"])
-@pytest.mark.parametrize("text", [HUGE, SCALED_UP, SCALED_DOWN], ids=["centre 1e300", "scaled 1e200", "scaled 1e-200"])
+@pytest.mark.parametrize("text", [HUGE, SCALED_UP, SCALED_DOWN, NEAR, WIDE, BRIGHT],
+                         ids=["centre 1e300", "scaled 1e200", "scaled 1e-200", "within the near clip",
+                              "field of view 180", "pi L beyond float32"])
 def test_a_scene_outside_mitsubas_range_is_reported_as_not_tested(tmp_path, capfd, kind, text):
     scene = tmp_path / "huge.toml"
     scene.write_text(text)
@@ -40,16 +45,16 @@ def test_a_scene_outside_mitsubas_range_is_reported_as_not_tested(tmp_path, capf
     assert captured.out == "" and captured.err.startswith("huge: NOT TESTED (outside Mitsuba's range: "), captured
     assert len(captured.err.splitlines()) == 1, captured.err
     (result,) = json.loads(out.read_text()).values()
-    assert result["passed"] is None and "squares lengths in float32" in result["not_tested"]
+    assert result["passed"] is None and result["not_tested"].startswith("outside Mitsuba's range: ")
 
 
-def test_mitsubas_range_is_the_lengths_float32_can_square():
+def test_mitsubas_range_is_the_lengths_float32_can_square(tmp_path):
     from reference import load_scene
 
-    for text, inside in ((HUGE, False), (SCALED_UP, False), (SCALED_DOWN, False), (TINY, True),
-                         (SCENE.format(z="4e18", r="1", light="direction = [1, 1, -1]"), True),
+    for text, inside in ((HUGE, False), (SCALED_UP, False), (SCALED_DOWN, False), (TINY, True), (NEAR, False),
+                         (SCENE.format(z="1e18", r="1", light="direction = [1, 1, -1]"), True),
                          (SCENE.format(z="5", r="1", light="position = [5e18, 0, 0]"), False)):
-        scene_file = __import__("pathlib").Path(__import__("tempfile").mkdtemp()) / "s.toml"
+        scene_file = tmp_path / "s.toml"
         scene_file.write_text(text)
         assert (outside_mitsuba(load_scene(scene_file)) == "") == inside, text
 

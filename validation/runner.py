@@ -45,18 +45,28 @@ def scene_names(paths) -> dict[str, Path]:
     return names
 
 
-#: The lengths Mitsuba's float32 may square: a distance or radius outside becomes inf or 0 when squared.
-MITSUBA_LENGTHS = (math.sqrt(float(np.finfo(np.float32).tiny)), math.sqrt(float(np.finfo(np.float32).max)) / 4)
+#: The lengths Mitsuba's float32 handles: a radius at least ``sqrt(tiny)`` (its square is normal), a distance from
+#: the camera at most 2**60 (``sqrt(max) / 16``: at 1.8e18 Mitsuba's hits are ours, at 5e18 some are missed).
+MITSUBA_LENGTHS = (math.sqrt(float(np.finfo(np.float32).tiny)), 2.0**60)
+#: The largest float32, which a light's ``pi L`` must not pass.
+FLOAT32_MAX = float(np.finfo(np.float32).max)
 
 
 def outside_mitsuba(scene) -> str:
-    """Why Mitsuba cannot render ``scene`` as we do, or ``""``: a length beyond :data:`MITSUBA_LENGTHS`.
+    """Why Mitsuba cannot render ``scene`` as we do, or ``""``.
 
-    Mitsuba stores rays and shapes in float32 and squares lengths (the hit's quadratic, a light's distance);
-    its far clip is 4 times the scene's extent. A scene of a centre at 1e300 or scaled by 1e-200 is outside:
-    such a scene is reported as not tested, with this reason, not compared.
+    Mitsuba stores rays and shapes in float32 and squares lengths (the hit's
+    quadratic, a light's distance): a radius or distance outside
+    :data:`MITSUBA_LENGTHS` is outside its range (a centre at 1e300, a scene
+    scaled by 1e200 or by 1e-200). So is a sphere wholly nearer than its near
+    clip (which it cannot see), a field of view of 180 degrees or more in
+    float32 (its sensor refuses it), and a light whose ``pi L`` overflows
+    float32. Such a scene is reported as not tested, with this reason.
     """
+    from .mitsuba_scene import NEAR_CLIP, fov_degrees, scene_extent
+
     low, high = MITSUBA_LENGTHS
+
     def distance(point) -> float:
         return math.hypot(*(p - c for p, c in zip(point, scene.camera.position)))
 
@@ -69,6 +79,16 @@ def outside_mitsuba(scene) -> str:
         if length > high or (where.endswith("radius") and length < low):
             return (f"outside Mitsuba's range: {where} is {length:.3g}; Mitsuba squares lengths in float32, so "
                     f"they must lie within {low:.2g} to {high:.2g}")
+    near = NEAR_CLIP * scene_extent(scene)
+    for i, sphere in enumerate(scene.spheres):
+        if distance(sphere.center) + sphere.radius < near:
+            return f"outside Mitsuba's range: spheres[{i}] lies wholly within its near clip, {near:.2g} from the camera"
+    fov = float(np.float32(fov_degrees(scene)))
+    if not 0 < fov < 180:
+        return f"outside Mitsuba's range: the horizontal field of view is {fov:g} degrees in float32, not in (0, 180)"
+    for i, light in enumerate(scene.lights):
+        if math.pi * max(light.rgb) > FLOAT32_MAX:
+            return f"outside Mitsuba's range: lights[{i}]'s pi L is {math.pi * max(light.rgb):.3g}, beyond float32"
     return ""
 
 
