@@ -319,12 +319,15 @@ def _raise_terminated(signum, frame):
 
 @contextmanager
 def _termination_raises():
-    """Within the block, the :data:`TERMINATING` signals raise :class:`Terminated` (main thread only)."""
+    """Within the block, the :data:`TERMINATING` signals raise :class:`Terminated` (main thread only).
+
+    A signal already ignored (``nohup`` ignores SIGHUP) or handled stays so.
+    """
     previous = {}
     try:
         for name in TERMINATING:
             number = getattr(signal, name, None)
-            if number is not None:
+            if number is not None and signal.getsignal(number) is signal.SIG_DFL:
                 previous[number] = signal.signal(number, _raise_terminated)
     except ValueError:  # not the main thread: signals stay as they are
         pass

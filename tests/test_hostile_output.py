@@ -292,3 +292,20 @@ def test_importing_the_command_line_imports_nothing_of_the_project():
                            "m.split('.')[0] in ('reference', 'numpy', 'validation', 'mitsuba', 'drjit')))"],
                           capture_output=True, text=True, cwd=ROOT)
     assert done.stdout == "[]\n", done.stderr
+
+
+def test_an_ignored_hangup_stays_ignored(tmp_path, scene):
+    """nohup raycast ...: SIGHUP is ignored before the command starts, and stays so."""
+    code = textwrap.dedent("""
+        import os, signal, sys
+        signal.signal(signal.SIGHUP, signal.SIG_IGN)
+        import raycast.cli
+        def render(args):
+            os.kill(os.getpid(), signal.SIGHUP)
+            return 0
+        raycast.cli.run_render = render
+        sys.exit(raycast.cli.main(["render", sys.argv[1], "-o", sys.argv[2]]))
+    """)
+    done = subprocess.run([sys.executable, "-c", code, str(scene), str(tmp_path / "o.png")], capture_output=True,
+                          text=True, cwd=ROOT, timeout=60)
+    assert (done.returncode, done.stderr) == (0, "")
