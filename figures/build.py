@@ -25,7 +25,7 @@ from tqdm import tqdm
 
 from reference.errors import SceneError
 from reference.output import atomic_path, check_output_path, write_png
-from reference.render import render
+from reference import render
 from reference.scene import MAX_RESOLUTION
 from reference.scenefile import load_scene
 from reference.encoding import encode_8bit

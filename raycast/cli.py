@@ -259,16 +259,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 def run_render(args) -> int:
     """``raycast render SCENE -o OUT``: render one scene file."""
-    from reference.output import check_output_path, outputs_for, write_render
-    from reference.render import render
-    from reference.scenefile import load_scene
+    from reference import load_scene, render, save
+    from reference.output import check_output_path, outputs_for
 
     out = check_output_path(args.out)
     if args.encode is not None and out.suffix.lower() != ".png":
         raise SceneError(f"--encode {args.encode}", "", f"applies to .png only, not {out.suffix} (linear values)")
     scene = load_scene(args.scene, args.set)
     result = render(scene, outputs=outputs_for(out))
-    write_render(out, result, args.encode or "linear")
+    save(result, out, args.encode or "linear")
     _notice_overflow(scene, result.image)
     return 0
 

@@ -6,7 +6,7 @@
 The loss is the mean squared difference between the render and the target
 over every pixel and channel (for a PNG target, the render clipped to
 ``[0, 1]`` as a PNG stores it); its gradient comes from
-:func:`reference.drjit_render.gradient`, the steps from Dr.Jit's Adam
+:func:`reference.gradient`, the steps from Dr.Jit's Adam
 (``drjit.opt.Adam``) with a learning rate decaying geometrically from
 :data:`LEARNING_RATE` to a hundredth of it. After each step the fields are
 put back into the scene file's ranges (colours and weights ``>= 0``, a
@@ -118,13 +118,15 @@ def fit(scene: Scene, target: np.ndarray, fields, *, steps: int = STEPS, learnin
     target : ndarray, shape (N, M, 3)
         In output orientation, the scene's resolution.
     fields : sequence of str
-        Dotted fields, as :func:`reference.drjit_render.gradient` takes them.
+        Dotted fields, as :func:`reference.gradient` takes them.
     steps : int
         Adam steps.
     clip : bool
         Compare the render clipped to ``[0, 1]`` (a PNG target).
     """
-    from reference.drjit_render import field_value, gradient, types  # first: it chooses the libLLVM Dr.Jit loads
+    from reference import gradient
+    from reference.drjit_backend.device import types  # first: it chooses the libLLVM Dr.Jit loads
+    from reference.drjit_backend.gradients import field_value
 
     import drjit as dr
     from drjit.opt import Adam

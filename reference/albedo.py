@@ -7,7 +7,7 @@ Fig. 14: "our RGB albedo values don't need to have the same function".
 
 One channel's albedo is a :class:`Constant` or a :class:`Stripes` pattern.
 Both follow one protocol (:class:`Albedo`), so no caller asks which it holds:
-``evaluate(n)`` at unit normals, ``rotated(rotation)`` by a camera move,
+``evaluate(n)`` at unit normals (a 3-tuple of arrays), ``rotated(rotation)`` by a camera move,
 ``peak`` (the largest value), ``uniform`` (the same value at every normal),
 ``bands`` (the pattern as equal-height bands, for a second renderer to mirror)
 and ``as_toml()`` (the scene file's form).
@@ -21,6 +21,7 @@ from typing import Protocol
 import numpy as np
 
 from .checks import integer, number, unit
+from .equations import albedo as patterns
 from .errors import SceneError
 
 Vec3 = tuple[float, float, float]
@@ -37,38 +38,11 @@ class Albedo(Protocol):
     @property
     def bands(self) -> tuple[Vec3, int, float, float]: ...
 
-    def evaluate(self, n: np.ndarray) -> np.ndarray: ...
+    def evaluate(self, n: tuple) -> np.ndarray: ...
 
     def rotated(self, rotation: np.ndarray) -> Albedo: ...
 
     def as_toml(self): ...
-
-
-def stripes(n, axis, count, low, high):
-    """Equal-height bands along ``axis``: "high and low albedo stripes" (Fig. 2).
-
-    With ``u = n . axis`` (``n`` the unit normal, both in the same space),
-    ``k = min(count - 1, floor((u + 1)/2 * count))``; the value is ``high`` for
-    even ``k`` and ``low`` for odd ``k``.
-
-    Parameters
-    ----------
-    n : ndarray, shape (..., 3)
-        Unit normals.
-    axis : array_like, shape (3,) or (..., 3)
-        Unit axis of the bands.
-    count : int or ndarray
-        Number of bands.
-    low, high : float or ndarray
-        The two albedo values.
-
-    Returns
-    -------
-    ndarray, shape (...)
-    """
-    u = np.sum(n * axis, axis=-1)
-    k = np.minimum(count - 1, np.floor((u + 1) / 2 * count))
-    return np.where(k % 2 == 0, high, low)
 
 
 class Constant(float):
@@ -93,8 +67,8 @@ class Constant(float):
         """One band: ``((1, 0, 0), 1, value, value)``."""
         return (1.0, 0.0, 0.0), 1, float(self), float(self)
 
-    def evaluate(self, n: np.ndarray) -> np.ndarray:
-        return np.full(n.shape[:-1], float(self), dtype=n.dtype)
+    def evaluate(self, n: tuple) -> np.ndarray:
+        return np.full(np.shape(n[0]), float(self), dtype=np.result_type(n[0]))
 
     def rotated(self, rotation: np.ndarray) -> Constant:
         return self
@@ -136,12 +110,12 @@ class Stripes:
         """``(axis, count, low * scale, high * scale)``."""
         return self.axis, self.count, self.low * self.scale, self.high * self.scale
 
-    def evaluate(self, n: np.ndarray) -> np.ndarray:
-        """:func:`stripes` at unit normals ``n`` (``(..., 3)``), times ``scale``, in ``n``'s precision."""
-        kind = n.dtype.type
-        return stripes(n, np.asarray(self.axis, dtype=n.dtype), self.count, kind(self.low), kind(self.high)) * kind(
-            self.scale
-        )
+    def evaluate(self, n: tuple) -> np.ndarray:
+        """:func:`reference.equations.albedo.stripes` at unit normals ``n`` (a 3-tuple of arrays), times
+        ``scale``, in ``n``'s precision."""
+        kind = np.result_type(n[0]).type
+        axis = tuple(kind(a) for a in self.axis)
+        return patterns.stripes(n, axis, self.count, kind(self.low), kind(self.high)) * kind(self.scale)
 
     def rotated(self, rotation: np.ndarray) -> Stripes:
         """The pattern with its axis mapped by ``rotation`` (``3 x 3``)."""

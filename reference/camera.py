@@ -25,6 +25,9 @@ def image_plane_x(camera: Camera, samples: int = 1, dtype=np.float64) -> np.ndar
     report's "rectangular surface ... of width "fieldOfView"". With ``S = 1``
     that is the pixel centre ``((i + 0.5)/N - 0.5) * W``. The ``N*S`` points
     are the centres of an ``N*S``-point grid, returned in that order.
+
+    >>> image_plane_x(Camera(resolution=(4, 4), field_of_view=2.0)).tolist()
+    [-0.75, -0.25, 0.25, 0.75]
     """
     n = camera.resolution[0] * samples
     k = np.arange(n, dtype=np.float64)
@@ -36,6 +39,9 @@ def image_plane_y(camera: Camera, samples: int = 1, dtype=np.float64) -> np.ndar
 
     ``y = ((j + (s + 0.5)/S)/M - 0.5) * W * M/N``: the plane's extent along Y
     is ``W * M/N`` so that pixels are square.
+
+    >>> image_plane_y(Camera(resolution=(2, 4), field_of_view=2.0)).tolist()
+    [-1.5, -0.5, 0.5, 1.5]
     """
     n, m = camera.resolution
     k = np.arange(m * samples, dtype=np.float64)
@@ -48,6 +54,9 @@ def ray_slopes(camera: Camera, samples: int = 1, dtype=np.float64) -> tuple[np.n
     "a ray is projected from the origin through the point into space, such that
     F_x(z) = x/z and F_y(z) = y/z. Thus, a point on the ray is
     P(z) = [z(x/f), z(y/f), z]."
+
+    >>> [s.tolist() for s in ray_slopes(Camera(resolution=(2, 2), field_of_view=2.0, focal_length=2.0))]
+    [[-0.25, 0.25], [-0.25, 0.25]]
     """
     f = np.dtype(dtype).type(camera.focal_length)
     return image_plane_x(camera, samples, dtype) / f, image_plane_y(camera, samples, dtype) / f
@@ -60,6 +69,11 @@ def world_from_camera_rotation(yaw: float, pitch: float, roll: float) -> np.ndar
     - pitch > 0 turns the view from +Z toward -X (down): the report's "turning
       the camera "down" (pitch forward around Y)";
     - roll > 0 turns the camera's up axis from +X toward +Y, about Z.
+
+    A yaw of 90 degrees turns the view (the third column) to +Y:
+
+    >>> np.round(world_from_camera_rotation(90.0, 0.0, 0.0)[:, 2], 12).tolist()
+    [0.0, 1.0, 0.0]
     """
     cy, sy = math.cos(math.radians(yaw)), math.sin(math.radians(yaw))
     cp, sp = math.cos(math.radians(pitch)), math.sin(math.radians(pitch))

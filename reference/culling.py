@@ -7,7 +7,11 @@ of sample indices (:func:`sample_boxes`) bounding that projection
 (:func:`footprint`), and a tile tests only the spheres whose box meets it
 (:func:`spheres_in_tile`). The boxes are conservative, so the image is that
 of testing every sphere on every sample (``footprint_culling=False`` in
-:func:`reference.render.render`).
+:func:`reference.render`).
+
+Shadow segments are culled alike: :func:`blockers` bounds the spheres that
+may meet a set of segments toward one light, in the frame of
+:func:`light_frame` for a directional light.
 """
 
 from __future__ import annotations
@@ -16,8 +20,9 @@ import math
 
 import numpy as np
 
-from .exact_sum import dot2, scaled
+from .equations.exact_sum import dot2, scaled
 from .scene import CameraSpaceScene
+from .sphere_arrays import SphereArrays
 
 
 def footprint(A, B, C, r, focal_length):
@@ -98,3 +103,46 @@ def spheres_in_tile(boxes: np.ndarray, row0: int, rows: int, col0: int, cols: in
     k0, k1, l0, l1 = boxes.T
     meets = (k0 < row0 + rows) & (k1 > row0) & (l0 < col0 + cols) & (l1 > col0) & (k0 < k1) & (l0 < l1)
     return np.flatnonzero(meets).tolist()
+
+
+def blockers(points, light, spheres: SphereArrays) -> list[int]:
+    """Indices of the spheres that may meet the segment from one of ``points`` to ``light``.
+
+    A conservative bound, in float64 with a margin far above rounding: for a
+    directional light, the sphere's disc seen along the light must overlap the
+    points' bounding box seen so, and its far side lie beyond the nearest
+    point along the light; for a point light, the sphere's box must overlap
+    the box of the points and the light's position.
+    """
+    if points.shape[0] == 0:
+        return []
+    points = points.astype(np.float64)
+    center, radius = spheres.center.astype(np.float64), spheres.radius.astype(np.float64)
+    if light.direction is not None:
+        axes = light_frame(light.direction)
+        points, center = points @ axes.T, center @ axes.T
+        lo, hi = points.min(axis=0), points.max(axis=0)
+        hi[2] = np.inf  # along the light, only the near end bounds the segments
+    else:
+        position = np.asarray(light.position, np.float64)
+        lo, hi = np.minimum(points.min(axis=0), position), np.maximum(points.max(axis=0), position)
+    if not (np.isfinite(lo).all() and np.isfinite(center).all()):
+        return list(range(spheres.count))
+    margin = 1e-4 * (np.abs(lo).max() + np.abs(np.where(np.isfinite(hi), hi, 0)).max()
+                     + np.abs(center).max() + radius.max())
+    reach = radius[:, None] + margin
+    possible = ((center + reach >= lo) & (center - reach <= hi)).all(axis=1)
+    return np.flatnonzero(possible).tolist()
+
+
+def light_frame(direction) -> np.ndarray:
+    """Rows ``e1, e2, w`` (float64): an orthonormal frame whose third axis is a directional light's ``w``.
+
+    ``e1`` and ``e2`` span the plane across the light, in which a sphere seen
+    along the light is a disc of its radius.
+    """
+    w = np.asarray(direction, np.float64)
+    helper = np.eye(3)[np.argmin(np.abs(w))]
+    e1 = np.cross(w, helper)
+    e1 /= np.linalg.norm(e1)
+    return np.stack([e1, np.cross(w, e1), w])

@@ -12,6 +12,10 @@ def dynamic_range_scale(settings: RenderSettings, light_count: int) -> float:
     scalar to bring down the maximum possible brightness (2, if each light is
     0 to 1) to our highest expressible value." With ``dynamic_range = "lights"``
     the scale is ``1 / max(1, number of lights)``; a number is used as it is.
+
+    >>> from reference.scene import RenderSettings
+    >>> dynamic_range_scale(RenderSettings(), 2), dynamic_range_scale(RenderSettings(dynamic_range=0.25), 2)
+    (0.5, 0.25)
     """
     if settings.dynamic_range == "lights":
         return 1.0 / max(1, light_count)

@@ -11,7 +11,7 @@ library, in this order, and sets that variable before ``drjit`` is imported:
    that results do not depend on the host;
 3. else the system's (whatever Dr.Jit finds).
 
-The drjit backend (:mod:`reference.drjit_render`) and the Mitsuba validation
+The drjit backend (:mod:`reference.drjit_backend`) and the Mitsuba validation
 (:mod:`validation.variant`) both call it; nothing here imports ``drjit``.
 """
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import SceneError
-from .render import RenderResult
+from .result import RenderResult
 from .encoding import encode_8bit
 
 #: Output suffixes and what they hold.
@@ -100,7 +100,7 @@ def write_exr(path, image: np.ndarray) -> None:
 
 def write_npz(path, result: RenderResult) -> None:
     """The render's arrays (``image``, ``z``, ``sphere``, ``normal``) as a compressed NPZ, and ``backend``:
-    which backend ran (:attr:`reference.render.RenderResult.backend`, a string array: ``"drjit llvm"``)."""
+    which backend ran (:attr:`reference.result.RenderResult.backend`, a string array: ``"drjit llvm"``)."""
     arrays = {k: getattr(result, k) for k in ("image", "z", "sphere", "normal") if getattr(result, k) is not None}
     arrays["backend"] = np.array(result.backend)
     with atomic_path(path) as tmp:
@@ -117,6 +117,15 @@ def write_render(path, result: RenderResult, encoding: str = "linear") -> None:
         write_exr(path, result.image)
     else:
         write_npz(path, result)
+
+
+def save(result: RenderResult, path, encoding: str = "linear") -> None:
+    """Write a render's ``result`` to ``path``, in the format its suffix names (PNG, EXR or NPZ; :data:`FORMATS`).
+
+    The path is checked first (:func:`check_output_path`), and the file is written whole or not at all.
+    ``encoding`` (``"linear"`` or ``"srgb"``) applies to PNG.
+    """
+    write_render(check_output_path(path), result, encoding)
 
 
 def outputs_for(path) -> tuple[str, ...]:

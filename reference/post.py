@@ -55,5 +55,8 @@ def flip(array: np.ndarray) -> np.ndarray:
     "our X axis points up for positive numbers, and down for negative, while
     Matlab's i axis points up for negative numbers and down for positive
     numbers. After a simple vertical flip": the largest X goes to the top row.
+
+    >>> flip(np.array([[1], [2], [3]])).ravel().tolist()
+    [3, 2, 1]
     """
     return array[::-1]

@@ -1,65 +1,35 @@
-"""Render a scene: the loop over tiles and threads that puts the other modules together.
+"""Render a scene, or differentiate its image: the way in, whichever backend the scene names.
 
-The report's loop, section 1: "For each of these points, a ray is projected
-from the origin through the point into space ... Then, we simply iterate
-through every object in our universe, and see if the ray intersects the
-object ... If it intersects multiple objects, we simply render only point with
-the closest non-negative Z." Here the image is cut into tiles (memory stays
-bounded at any resolution, and the work fits in cache), rendered on one thread
-per CPU (NumPy releases the GIL in its loops; tiles never overlap, so the
-image is the same whatever the order), and each sphere is tested only on the
-tiles and samples inside its screen footprint (:mod:`reference.culling`).
+``render.backend`` in a scene file names the backend: ``"numpy"``
+(:mod:`reference.numpy_backend`, the readable definition: a loop over tiles
+and threads) or ``"drjit"`` (:mod:`reference.drjit_backend`, one fused,
+differentiable Dr.Jit kernel). Both run the same equations
+(:mod:`reference.equations`) and return the same :class:`~reference.result.RenderResult`.
+The drjit backend is imported only when a scene asks for it, so a NumPy
+render never loads Dr.Jit.
 """
 
 from __future__ import annotations
 
-import os
-import sys
-from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
-
-import numpy as np
-from tqdm import tqdm
-
-from .camera import move_universe, ray_slopes
-from .culling import sample_boxes
-from .dynamic_range import dynamic_range_scale
-from .numerics import numerics_for
-from .post import apply_steps, flip
+from .numpy_backend import render as render_numpy
+from .result import OUTPUTS, RenderResult
 from .scene import Scene
-from .shading import radiance
-from .sphere_arrays import SphereArrays
-from .zbuffer import hit_indices, nearest
-
-#: The arrays :func:`render` can return.
-OUTPUTS = ("image", "z", "sphere", "normal")
-#: Samples along one side of a tile.
-TILE_SAMPLES = 128
 
 
-@dataclass(frozen=True)
-class RenderResult:
-    """What :func:`render` returns, all in output orientation (after the flip).
+def render_drjit(scene: Scene, outputs=OUTPUTS, **options) -> RenderResult:
+    """:func:`reference.drjit_backend.render`, imported on first use (it loads Dr.Jit)."""
+    from .drjit_backend import render as render_kernel
 
-    image : (N, M, 3) float, unclipped, after the dynamic-range scale and post.
-    z : (N, M) camera-space z of the nearest hit at the pixel centre, ``inf`` for none.
-    sphere : (N, M) int32 index of that sphere in the scene, ``-1`` for none.
-    normal : (N, M, 3) camera-space unit normal there, 0 for none.
-    Arrays not asked for are ``None``.
-    backend : which backend ran: ``"numpy"``, or ``"drjit llvm"`` / ``"drjit cuda"`` (the drjit
-    backend and the Dr.Jit device it ran on, :func:`reference.drjit_render.device`).
-    """
-
-    image: np.ndarray | None
-    z: np.ndarray | None
-    sphere: np.ndarray | None
-    normal: np.ndarray | None
-    dynamic_range_scale: float
-    backend: str = "numpy"
+    return render_kernel(scene, outputs, **options)
 
 
-def render(scene: Scene, outputs=OUTPUTS, *, footprint_culling: bool = True, progress: bool | None = None):
-    """Render ``scene``; see :class:`RenderResult`.
+#: The backends by the scene file's ``render.backend``.
+BACKENDS = {"numpy": render_numpy, "drjit": render_drjit}
+
+
+def render(scene: Scene, outputs=OUTPUTS, *, footprint_culling: bool = True, progress: bool | None = None
+           ) -> RenderResult:
+    """Render ``scene`` with the backend it names; see :class:`~reference.result.RenderResult`.
 
     Parameters
     ----------
@@ -67,117 +37,34 @@ def render(scene: Scene, outputs=OUTPUTS, *, footprint_culling: bool = True, pro
     outputs : sequence of str
         Any of ``"image"``, ``"z"``, ``"sphere"``, ``"normal"``; only those are computed.
     footprint_culling : bool
-        Test each sphere only inside its screen footprint (``False``: on every
-        sample, the brute force the culling is tested against).
+        NumPy backend: test each sphere only inside its screen footprint
+        (``False``: on every sample, the brute force the culling is tested against).
     progress : bool or None
-        A progress bar on stderr for renders over a second; ``None``: when stderr is a terminal.
+        NumPy backend: a progress bar on stderr for renders over a second;
+        ``None``: when stderr is a terminal.
 
-    A scene with ``render.backend = "drjit"`` is rendered by
-    :func:`reference.drjit_render.render` instead: the same result, as one
-    Dr.Jit kernel (``footprint_culling`` and ``progress`` do not apply).
+    The drjit backend culls by its own grids and shows no progress bar (one kernel).
+
+    Examples
+    --------
+    >>> from reference import Camera, Scene, Sphere
+    >>> result = render(Scene(camera=Camera(resolution=(3, 3)), spheres=[Sphere(center=(0, 0, 5), radius=1)]), ["z"])
+    >>> float(result.z[1, 1])
+    4.0
     """
+    if isinstance(outputs, str) or not all(isinstance(name, str) for name in outputs):
+        raise ValueError(f"outputs must be a sequence of names from {OUTPUTS}, e.g. ('image',); got {outputs!r}")
     unknown = set(outputs) - set(OUTPUTS)
     if unknown:
         raise ValueError(f"unknown outputs {sorted(unknown)}; choose from {OUTPUTS}")
-    if scene.render.backend == "drjit":  # the same render as one Dr.Jit kernel (reference.drjit_render)
-        from .drjit_render import render as render_drjit
-
-        return render_drjit(scene, outputs)
-    with np.errstate(all="ignore"):  # overflow is the numerics' to handle (README, "Numerical stability")
-        return _render(scene, outputs, footprint_culling, progress)
+    return BACKENDS[scene.render.backend](scene, outputs, footprint_culling=footprint_culling, progress=progress)
 
 
-def _render(scene: Scene, outputs, footprint_culling: bool, progress: bool | None) -> RenderResult:
-    scene = move_universe(scene)
-    camera, settings = scene.camera, scene.render
-    numerics = numerics_for(settings.numerics)
-    dtype = np.dtype(settings.precision)
-    n, m = camera.resolution
-    s = settings.samples
-    spheres = SphereArrays(scene, dtype)
-    want_image = "image" in outputs
-    want_geometry = bool({"z", "sphere", "normal"} & set(outputs))
+def gradient(scene: Scene, loss, fields, *, where: str | None = None) -> tuple[float, dict]:
+    """``loss(image)`` and its derivative with respect to each of ``fields``, by the drjit backend.
 
-    sample_rays = ray_slopes(camera, s, dtype)
-    boxes = sample_boxes(scene, s, footprint_culling)
-    centre_rays = ray_slopes(camera, 1, dtype) if s > 1 else sample_rays
-    centre_boxes = sample_boxes(scene, 1, footprint_culling) if s > 1 else boxes
-
-    image = np.zeros((n, m, 3), dtype) if want_image else None
-    z_out = np.full((n, m), np.inf, dtype) if want_geometry else None
-    id_out = np.full((n, m), -1, np.int32) if want_geometry else None
-    normal_out = np.zeros((n, m, 3), dtype) if "normal" in outputs else None
-
-    step = max(1, TILE_SAMPLES // s)
-    tiles = [(i, j) for i in range(0, n, step) for j in range(0, m, step)]
-    scale = dynamic_range_scale(settings, len(scene.lights))
-
-    def render_tile(tile):
-        """One tile, written into its own block of the outputs (tiles never overlap)."""
-        with np.errstate(all="ignore"):  # NumPy's error state is per thread
-            shade_tile(tile)
-
-    def shade_tile(tile):
-        i0, j0 = tile
-        i1, j1 = min(i0 + step, n), min(j0 + step, m)
-        z = ids = None
-        if want_image:
-            rows, cols = slice(i0 * s, i1 * s), slice(j0 * s, j1 * s)
-            sx, sy = sample_rays[0][rows], sample_rays[1][cols]
-            z, ids = nearest(sx, sy, spheres, boxes, rows.start, cols.start, numerics.hit)
-            block = image[i0:i1, j0:j1]
-            if s == 1:
-                radiance(sx, sy, z, ids, scene, spheres, numerics, out=block)
-            else:
-                samples = radiance(sx, sy, z, ids, scene, spheres, numerics)
-                block[...] = samples.reshape(i1 - i0, s, j1 - j0, s, 3).mean(axis=(1, 3))
-                z = ids = None
-            block *= dtype.type(scale)  # the dynamic-range scale, while the block is in cache
-        if want_geometry:
-            sx, sy = centre_rays[0][i0:i1], centre_rays[1][j0:j1]
-            if z is None:
-                z, ids = nearest(sx, sy, spheres, centre_boxes, i0, j0, numerics.hit)
-            z_out[i0:i1, j0:j1], id_out[i0:i1, j0:j1] = z, ids
-            if normal_out is not None:
-                hit = ids >= 0
-                rows_hit, cols_hit = hit_indices(hit)
-                _, normals = numerics.surface(sx[rows_hit], sy[cols_hit], z[hit], *spheres.geometry(ids[hit]))
-                normal_out[i0:i1, j0:j1][rows_hit, cols_hit] = normals
-
-    show = sys.stderr.isatty() if progress is None else progress
-    workers = _workers(len(tiles))
-    pool = ThreadPoolExecutor(max_workers=workers) if workers > 1 else None
-    try:
-        done = pool.map(render_tile, tiles) if pool is not None else map(render_tile, tiles)
-        for _ in tqdm(done, total=len(tiles), desc="render", unit="tile", delay=1.0, disable=not show,
-                      file=sys.stderr):
-            pass
-    finally:  # on an error or Ctrl-C, the tiles not started are dropped
-        if pool is not None:
-            pool.shutdown(wait=True, cancel_futures=True)
-
-    if want_image:
-        image = apply_steps(image, settings.post)
-        for start in range(0, n, step):  # in place, a tile's rows at a time: never a second image in memory
-            image[start:start + step] = numerics.saturate(image[start:start + step])
-    return RenderResult(
-        image=flip(image) if want_image else None,
-        z=flip(z_out) if "z" in outputs else None,
-        sphere=flip(id_out) if "sphere" in outputs else None,
-        normal=flip(normal_out) if normal_out is not None else None,
-        dynamic_range_scale=scale,
-    )
-
-
-def cpu_count() -> int:
-    """CPUs this process may run on (its affinity, where the system tells it)."""
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
-
-
-def _workers(tiles: int) -> int:
-    """Threads for the tiles: one per CPU the process may use (NumPy releases the GIL in its loops).
-
-    One tile (every image up to ``TILE_SAMPLES`` samples a side) is rendered on
-    the calling thread: starting a pool costs more than such a render.
+    See :func:`reference.drjit_backend.gradients.gradient`; importing it loads Dr.Jit.
     """
-    return max(1, min(cpu_count(), tiles))
+    from .drjit_backend import gradient as gradient_kernel
+
+    return gradient_kernel(scene, loss, fields, where=where)

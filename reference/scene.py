@@ -32,7 +32,7 @@ MAX_RESOLUTION = 65536
 #: Largest accepted ``samples`` (S x S points per pixel).
 MAX_SAMPLES = 64
 #: The renderers of ``render.backend``: NumPy (:mod:`reference.render`, the definition) or Dr.Jit
-#: (:mod:`reference.drjit_render`, the same equations as one kernel).
+#: (:mod:`reference.drjit_backend`, the same equations as one kernel).
 BACKENDS = ("numpy", "drjit")
 
 

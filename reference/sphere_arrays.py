@@ -32,6 +32,12 @@ class SphereArrays:
             [[a.peak if a.uniform else 0 for a in s.albedo] for s in spheres], dtype=dtype
         ).reshape(-1, 3)
 
-    def geometry(self, which: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Centres ``(n, 3)`` and radii ``(n,)`` of the spheres ``which`` (one index per hit)."""
-        return np.take(self.center, which, axis=0), np.take(self.radius, which)
+    @staticmethod
+    def gather(columns: np.ndarray, which: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The three columns of a ``(count, 3)`` array at the spheres ``which`` (one index per hit), each
+        its own contiguous array."""
+        return tuple(np.take(columns[:, i], which) for i in range(3))
+
+    def geometry(self, which: np.ndarray) -> tuple[tuple, np.ndarray]:
+        """Centres (a 3-tuple of ``(n,)`` arrays) and radii ``(n,)`` of the spheres ``which``."""
+        return self.gather(self.center, which), np.take(self.radius, which)

@@ -13,10 +13,13 @@ import pytest
 
 drjit = pytest.importorskip("drjit", reason="drjit is not installed")
 
-from reference import drjit_render  # noqa: E402
+from reference.drjit_backend import device as drjit_device  # noqa: E402
+from reference.drjit_backend.gradients import field_value  # noqa: E402
+from reference.equations import shading  # noqa: E402
+from reference import gradient  # noqa: E402
 from reference.errors import SceneError  # noqa: E402
 from reference.libllvm import LIBLLVM_VARIABLE, environment_libllvm  # noqa: E402
-from reference.render import render  # noqa: E402
+from reference import render  # noqa: E402
 from reference.scene import RenderSettings  # noqa: E402
 from reference.scenefile import apply_override, load_scene, scene_from_dict, scene_to_dict  # noqa: E402
 from validation.bounds import Roundoff, margins  # noqa: E402
@@ -130,7 +133,7 @@ def test_a_sphere_off_by_a_factor_fails_the_agreement():
 
 
 def test_device_is_named():
-    name, reason = drjit_render.device()
+    name, reason = drjit_device.device()
     assert name in ("llvm", "cuda") and reason
     scene = load_scene(ROOT / "figures/scenes/fig01_two_spheres.toml", ["camera.resolution=[8, 8]"])
     assert render(scene).backend == "numpy"
@@ -159,7 +162,7 @@ def test_the_backend_chooses_its_libllvm_before_importing_drjit(tmp_path):
     assert done.stderr == ""  # a plain successful run is silent; the NPZ says which device ran
     with np.load(out) as arrays:
         np.testing.assert_allclose(arrays["image"], render(load_scene(path, [size])).image, rtol=0, atol=1e-12)
-        assert arrays["backend"] == f"drjit {drjit_render.device()[0]}"
+        assert arrays["backend"] == f"drjit {drjit_device.device()[0]}"
 
 
 def test_backend_is_validated():
@@ -178,7 +181,7 @@ GRADIENT_RTOL = 1e-5
 
 def perturbed(scene, field, component, delta):
     """``scene`` with one component of ``field`` moved by ``delta``, validated as a scene file is."""
-    value = drjit_render.field_value(scene, field)
+    value = field_value(scene, field)
     values = list(value) if isinstance(value, tuple) else [value]
     values[component] += delta
     text = "[" + ", ".join(repr(float(v)) for v in values) + "]" if isinstance(value, tuple) else repr(values[0])
@@ -197,7 +200,7 @@ def check_gradients(scene, fields, rng):
     base = render(scene)
     checked = 0
     for field in fields:
-        value = drjit_render.field_value(scene, field)
+        value = field_value(scene, field)
         for component in range(3 if isinstance(value, tuple) else 1):
             plus, minus = (render(perturbed(scene, field, component, s * STEP)) for s in (1, -1))
             smooth = ((plus.sphere == base.sphere) & (minus.sphere == base.sphere))[..., None] & (
@@ -206,9 +209,9 @@ def check_gradients(scene, fields, rng):
             mask = weights * smooth
 
             def loss(image, mask=mask):
-                return drjit.sum(image * drjit_render.types("float64").Tensor(mask)).array
+                return drjit.sum(image * drjit_device.types("float64").Tensor(mask)).array
 
-            _, grads = drjit_render.gradient(scene, loss, [field])
+            _, grads = gradient(scene, loss, [field])
             ad = np.atleast_1d(grads[field])[component]
             fd = float((mask * (plus.image - minus.image)).sum() / (2 * STEP))
             scale = float((mask * np.abs(base.image)).sum())
@@ -233,10 +236,14 @@ def test_gradients_match_finite_differences_ambient_point_light_shadows_stable(r
 
 
 def test_a_wrong_gradient_fails_the_check(rng, monkeypatch):
-    # the check itself: a Lambertian term 1.02 times too large in the drjit kernel only is caught
+    # the check itself: a Lambertian term 1.02 times too large on Dr.Jit arrays only is caught
     scene = load_scene(ROOT / "figures/scenes/fig01_two_spheres.toml", ["camera.resolution=[16, 16]"])
-    original = drjit_render.lambertian
-    monkeypatch.setattr(drjit_render, "lambertian", lambda n, w: original(n, w) * 1.02)
+    original = shading.lambertian
+
+    def wrong(n, w_light, ops=None):
+        return original(n, w_light, ops=ops) * 1.02 if ops is not None else original(n, w_light)
+
+    monkeypatch.setattr(shading, "lambertian", wrong)
     with pytest.raises(AssertionError):
         check_gradients(scene, ["lights[0].color"], rng)
 
@@ -244,7 +251,7 @@ def test_a_wrong_gradient_fails_the_check(rng, monkeypatch):
 def test_gradient_of_a_pattern_albedo_is_refused():
     scene = load_scene(ROOT / "figures/scenes/fig02_stripes.toml")
     with pytest.raises(Exception, match="spheres.0..albedo: must be a number or a list of numbers"):
-        drjit_render.field_value(scene, "spheres[0].albedo")
+        field_value(scene, "spheres[0].albedo")
 
 
 @pytest.mark.validation
@@ -280,8 +287,8 @@ def test_gradients_match_mitsuba_ad():
     scale = dynamic_range_scale(scene.render, len(scene.lights))
     drjit.backward(drjit.sum(image * mi.TensorXf(weights.astype(np.float32))).array * scale)
     theirs = {field: np.array(drjit.grad(params[key])).ravel() for field, key in keys.items()}
-    T = drjit_render.types("float64")
-    _, ours = drjit_render.gradient(scene, lambda im: drjit.sum(im * T.Tensor(weights)).array, list(keys))
+    T = drjit_device.types("float64")
+    _, ours = gradient(scene, lambda im: drjit.sum(im * T.Tensor(weights)).array, list(keys))
     # chain rule of the translation: d/d albedo = lambert d/d reflectance; d/d color = pi intensity d/d irradiance
     np.testing.assert_allclose(ours["spheres[0].albedo"], 0.8 * theirs["spheres[0].albedo"], rtol=1e-4)
     np.testing.assert_allclose(ours["lights[1].color"], np.pi * 1.5 * theirs["lights[1].color"], rtol=1e-4)
@@ -312,9 +319,9 @@ def test_fit_recovers_fig6_light_colour_and_fig1_light_directions(tmp_path):
                        "--out", out, "--report", tmp_path / name) == 0
         truth, fitted = load_scene(path), load_scene(out)
         for field in free:
-            error = np.abs(np.subtract(drjit_render.field_value(fitted, field), drjit_render.field_value(truth, field)))
-            started = np.abs(np.subtract(drjit_render.field_value(load_scene(path, start), field),
-                                         drjit_render.field_value(truth, field)))
+            error = np.abs(np.subtract(field_value(fitted, field), field_value(truth, field)))
+            started = np.abs(np.subtract(field_value(load_scene(path, start), field),
+                                         field_value(truth, field)))
             assert error.max() <= tolerance < started.max(), (field, error)
         assert (tmp_path / name / "loss.png").stat().st_size > 0
         assert run_cli("render", out, "-o", tmp_path / f"{name}.fit.png") == 0  # a complete scene file

@@ -1,4 +1,4 @@
-"""The error-free transformations of :mod:`reference.exact_sum`, against exact rationals.
+"""The error-free transformations of :mod:`reference.equations.exact_sum`, against exact rationals.
 
 Seeded random operands across scales 1e-8 to 1e8, in float64 and float32;
 every result is compared with :class:`fractions.Fraction` arithmetic on the
@@ -10,7 +10,8 @@ from fractions import Fraction
 import numpy as np
 import pytest
 
-from reference.exact_sum import dot2, split, two_product, two_sum
+from reference.equations.exact_sum import dot2, two_sum
+from reference.equations.ops import split, two_product
 
 DTYPES = (np.float64, np.float32)
 

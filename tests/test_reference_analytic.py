@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 import reference
-from reference.albedo import stripes
+from reference.equations.albedo import stripes
 from reference.camera import ray_slopes
 from reference.culling import footprint
-from reference.sphere import hit_report, hit_stable
+from reference.equations.hit import hit_report, hit_stable
 
 from conftest import TOLERANCE, make_scene
 
@@ -108,7 +108,7 @@ def test_footprint_is_the_tangent_cone():
 def test_stripes_bands_have_equal_height_and_alternate():
     u = np.linspace(-1, 1, 8001)
     n = np.stack([u, np.sqrt(1 - u * u), np.zeros_like(u)], -1)
-    values = stripes(n, np.array([1.0, 0.0, 0.0]), 8, 0.2, 1.0)
+    values = stripes(tuple(n.T), (1.0, 0.0, 0.0), 8, 0.2, 1.0)
     assert values[0] == 1.0 and values[-1] == 0.2  # k = 0 (even) at u = -1, k = 7 (odd) at u = 1
     edges = np.flatnonzero(np.diff(values) != 0)
     np.testing.assert_allclose(u[edges], -1 + 0.25 * np.arange(1, 8), atol=3e-4)

@@ -4,7 +4,7 @@ import numpy as np
 
 import reference
 from reference.post import box_blur
-from reference.sphere import hit_report, hit_stable
+from reference.equations.hit import hit_report, hit_stable
 
 from conftest import TOLERANCE, make_scene
 

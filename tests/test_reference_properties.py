@@ -10,7 +10,7 @@ from hypothesis import given, settings, strategies as st
 import reference
 from reference.camera import move_universe, world_from_camera_rotation
 from reference.scenefile import scene_to_dict
-from reference.sphere import hit_stable, offset_stable
+from reference.equations.hit import hit_stable, offset_stable
 
 from conftest import make_scene
 
@@ -204,4 +204,4 @@ def test_stable_hits_lie_on_the_sphere_at_every_scale(scale, centre, radius):
     # the hit is as accurate as z: a few roundoffs of |P| (|P| <= |centre| + r)
     np.testing.assert_allclose(distance, r, atol=64 * np.finfo(float).eps * (math.hypot(A, B, C) + r))
     offset = offset_stable(sx[hit], sy[hit], A, B, C, r)
-    np.testing.assert_allclose(np.linalg.norm(offset, axis=1), r, rtol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(np.stack(offset, axis=-1), axis=1), r, rtol=1e-12)

@@ -1,17 +1,14 @@
 """The render's shortcuts change nothing: threads over tiles, shadow tests only against possible blockers."""
 
-import importlib
-
 import numpy as np
 import pytest
 
 from conftest import make_scene
 
-from reference import shadows
+from reference import culling, render
+from reference.numpy_backend import loop, shadows
 from reference.camera import move_universe
 from reference.sphere_arrays import SphereArrays
-
-render_module = importlib.import_module("reference.render")
 
 
 @pytest.mark.parametrize("precision", ["float64", "float32"])
@@ -26,10 +23,10 @@ def test_shadow_blocker_cull_equals_testing_every_sphere(rng, monkeypatch, preci
                   {"position": [float(v) for v in rng.uniform(-4, 4, 3)]}]
         scene = make_scene(spheres, lights, camera={"resolution": [40, 32]},
                            render={"shadows": True, "precision": precision, "numerics": numerics})
-        culled = render_module.render(scene, outputs=("image",)).image
+        culled = render(scene, outputs=("image",)).image
         with monkeypatch.context() as patch:
             patch.setattr(shadows, "blockers", lambda points, light, spheres: list(range(spheres.count)))
-            every = render_module.render(scene, outputs=("image",)).image
+            every = render(scene, outputs=("image",)).image
         assert culled.tobytes() == every.tobytes()
 
 
@@ -38,7 +35,7 @@ def test_blocker_cull_keeps_the_sphere_in_front_of_the_light_and_drops_the_ones_
                         {"center": [3, 3, 5], "radius": 0.3}], [{"direction": [0, 0, -1]}])
     spheres = SphereArrays(move_universe(scene), np.dtype(np.float64))
     points = np.array([[0.0, 0.0, 4.0], [0.1, -0.1, 4.01]])
-    assert shadows.blockers(points, scene.lights[0], spheres) == [0, 1]
+    assert culling.blockers(points, scene.lights[0], spheres) == [0, 1]
 
 
 def test_tiles_on_threads_give_the_image_of_one_tile_at_a_time(monkeypatch):
@@ -46,8 +43,8 @@ def test_tiles_on_threads_give_the_image_of_one_tile_at_a_time(monkeypatch):
                         {"center": [-0.5, 0.6, 6], "radius": 1.0, "ambient": 0.1}],
                        [{"direction": [1, 1, -1]}, {"position": [2, -2, 1], "color": [1, 0.8, 0]}],
                        camera={"resolution": [300, 270]}, render={"samples": 2, "shadows": True})
-    threaded = render_module.render(scene)
-    monkeypatch.setattr(render_module, "_workers", lambda tiles: 1)
-    serial = render_module.render(scene)
+    threaded = render(scene)
+    monkeypatch.setattr(loop, "_workers", lambda tiles: 1)
+    serial = render(scene)
     for name in ("image", "z", "sphere", "normal"):
         assert getattr(threaded, name).tobytes() == getattr(serial, name).tobytes()

@@ -7,15 +7,14 @@ two), its spheres straddle the tile borders, and z, sphere, normal and image
 are compared with the equations evaluated on the whole sample grid at once.
 """
 
-import importlib
 
 import numpy as np
 import pytest
 
 from conftest import make_scene
-from reference.sphere import hit_report
+from reference.equations.hit import hit_report
 
-render_module = importlib.import_module("reference.render")
+from reference.numpy_backend import loop as render_module  # noqa: E402
 
 SPHERES = [
     {"center": [0.05, 0.02, 3.0], "radius": 0.9, "specular": 0.5, "ambient": 0.1,

@@ -29,7 +29,8 @@ import pytest
 
 import reference
 from reference.culling import footprint
-from reference.sphere import hit_report, hit_stable, segment_blocked
+from reference.equations.hit import hit_report, hit_stable
+from reference.equations.shadow import segment_blocked
 from validation import stability
 from validation.bounds import UNIT_ROUNDOFF
 from validation.stability.cases import cases, fan_rays
@@ -277,8 +278,9 @@ def test_shadow_segment_leaving_a_nearby_surface_is_decided_exactly(rng, precisi
         firsts.append(float(exact.z / decimal(d[2])))
     origin, direction, t0 = np.array(origins), np.array(directions), np.array(firsts)
     assert len(t0) > 30
-    before = segment_blocked(origin, direction, (t0 * (1 - 1e-6)).astype(dtype), centre, 1.0)
-    after = segment_blocked(origin, direction, (t0 * (1 + 1e-6)).astype(dtype), centre, 1.0)
+    origin, direction = tuple(origin.T), tuple(direction.T)
+    before = segment_blocked(origin, direction, (t0 * (1 - 1e-6)).astype(dtype), tuple(centre), 1.0)
+    after = segment_blocked(origin, direction, (t0 * (1 + 1e-6)).astype(dtype), tuple(centre), 1.0)
     assert not before.any() and after.all()
 
 

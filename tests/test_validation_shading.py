@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from reference import render, scene_from_dict
-from reference.albedo import stripes
+from reference.equations.albedo import stripes
 from validation_fixtures import FIGURE_SCENES, SHADING_SCENES, chosen_variant, mi, require_mitsuba, small  # noqa: F401
 
 pytestmark = pytest.mark.validation
@@ -217,7 +217,7 @@ def test_stripes_texture_equals_the_stripes_rule(mi, rng):
                             "high_g": 0.4, "low_g": 0.4, "high_b": 0.0})
     normals = rng.normal(size=(200, 3))
     normals /= np.linalg.norm(normals, axis=1, keepdims=True)
-    expected = stripes(normals, axis, 7, 0.2, 0.9)
+    expected = stripes(tuple(normals.T), tuple(axis), 7, 0.2, 0.9)
     for n, value in zip(normals, expected):
         si = mi.SurfaceInteraction3f()
         si.n = mi.Normal3f(*map(float, n))

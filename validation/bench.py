@@ -7,7 +7,7 @@
   ``shadows = true``, on **equal work and the same image**: the
   reference's ``render`` (what ``raycast render`` runs, start-up and file
   writing excluded) with the NumPy backend and with the drjit backend
-  (``render.backend = "drjit"``, :mod:`reference.drjit_render`), each in
+  (``render.backend = "drjit"``, :mod:`reference.drjit_backend`), each in
   float64 and float32 with ``numerics = "report"``, against Mitsuba
   rendering that image with every light, shadow rays, no BSDF sampling and
   no jitter (:mod:`validation.all_lights` in ``llvm_ad_rgb``); beside them,
@@ -67,7 +67,7 @@ import numpy as np
 from tqdm import tqdm
 
 from reference.errors import SceneError
-from reference.render import render
+from reference import render
 from reference.scene import Light
 from reference.scenefile import load_scene
 
@@ -187,7 +187,7 @@ def high_water():
 """
 _PEAK_MEMORY = _HIGH_WATER + """
 import tracemalloc
-from reference.render import render
+from reference import render
 from reference.scenefile import load_scene
 
 scene = load_scene(sys.argv[1], sys.argv[2:])
@@ -218,12 +218,12 @@ def throughput_scene(name: str):
 
 
 def drjit_device() -> str | None:
-    """The Dr.Jit device the drjit backend runs on here (:func:`reference.drjit_render.device`), or ``None``
+    """The Dr.Jit device the drjit backend runs on here (:func:`reference.drjit_backend.device.device`), or ``None``
     with a one-line notice on stderr where it cannot run (Dr.Jit missing, or its libLLVM too old)."""
     try:
-        from reference import drjit_render
+        from reference.drjit_backend import device as drjit_device
 
-        return drjit_render.device()[0]
+        return drjit_device.device()[0]
     except (ImportError, SceneError) as error:
         print(f"raycast bench: the drjit backend not measured: {error}", file=sys.stderr)
         return None
@@ -264,13 +264,12 @@ class RayCount:
 def lit_sides(scene) -> tuple[int, int]:
     """Hits of ``scene``'s camera rays, and the (hit, light) pairs with ``n.l > 0``, counted on our render.
 
-    The pairs are the points :func:`reference.shadows.lit` sends a shadow
+    The pairs are the points :func:`reference.numpy_backend.shadows.lit` sends a shadow
     segment from (with ``n.l <= 0`` a sphere's own body blocks the light).
     """
     from reference.camera import world_from_camera_rotation
-    from reference.lights import toward_light
 
-    from .rays import primary_rays
+    from .rays import primary_rays, toward_light_rows
 
     ours = render(scene, outputs=("z", "sphere", "normal"), progress=False)
     hit = ours.sphere >= 0
@@ -280,7 +279,7 @@ def lit_sides(scene) -> tuple[int, int]:
     point = rays.origin + (ours.z[hit] * rays.length[hit])[:, None] * rays.direction[hit]
     pairs = 0
     for light in scene.lights:
-        w_light, _ = toward_light(light, point)
+        w_light, _ = toward_light_rows(light, point)
         pairs += int(np.count_nonzero(np.einsum("ij,ij->i", normal, w_light) > 0))
     return int(np.count_nonzero(hit)), pairs
 
@@ -291,7 +290,7 @@ def ours_rays(scene) -> RayCount:
         raise ValueError("the benchmark counts rays at one sample per pixel")
     hits, pairs = lit_sides(scene)
     shadow = pairs if scene.render.shadows else 0
-    return RayCount(rays(scene), shadow, 0, "camera N M; shadow: hits x lights with n.l > 0 (shadows.lit)")
+    return RayCount(rays(scene), shadow, 0, "camera N M; shadow: hits x lights with n.l > 0 (numpy_backend.shadows.lit)")
 
 
 def all_lights_rays(scene) -> RayCount:
@@ -341,7 +340,7 @@ class Renderer:
 
 
 def _ours(result) -> tuple:
-    """A :class:`reference.render.RenderResult`'s image and the backend that ran."""
+    """A :class:`reference.RenderResult`'s image and the backend that ran."""
     return result.image, result.backend
 
 
@@ -361,8 +360,8 @@ def _reference(precision: str, backend: str = "numpy") -> Renderer:
 _COLD_COMPILE = """
 import json, sys
 from dataclasses import replace
-from reference import drjit_render  # chooses the libLLVM before Dr.Jit loads one
-from reference.render import render
+import reference.drjit_backend  # noqa: F401  (chooses the libLLVM before Dr.Jit loads one)
+from reference import render
 from validation.bench import throughput_scene
 from validation.timing import timed
 

@@ -168,7 +168,7 @@ def segment_margins(p: np.ndarray, w_light: np.ndarray, distance: np.ndarray, ce
     """The shadow-segment verdict of one blocker at points ``p`` (n, 3) toward unit ``w_light`` (n, 3).
 
     With ``f = p - c``, ``h = -f.w``, ``|l| = |f + h w|`` and ``t0 = h - sqrt(r^2 - |l|^2)``
-    (the quantities of :func:`reference.sphere.segment_blocked`), the other
+    (the quantities of :func:`reference.equations.shadow.segment_blocked`), the other
     renderer's line is off by at most ``tolerance = mag + e_l``::
 
         e_l = K (u_s (|p| + |c| + |f| + |q|) + u_a (|f| + r)) + e_point

@@ -36,7 +36,7 @@ from tqdm import tqdm
 
 from reference.errors import SceneError
 from reference.post import apply_steps, flip
-from reference.render import render
+from reference import render
 from reference.scene import MAX_SAMPLES
 from reference.scenefile import load_scene
 

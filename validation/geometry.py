@@ -33,7 +33,7 @@ import numpy as np
 
 from reference.camera import world_from_camera_rotation
 from reference.output import write_png
-from reference.render import render
+from reference import render
 from reference.scene import Scene
 
 from .bounds import SAFETY_FACTOR, Margins, Roundoff, at_sphere, margins

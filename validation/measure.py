@@ -20,7 +20,7 @@ import time
 from dataclasses import dataclass
 from importlib import metadata
 
-from reference.render import cpu_count
+from reference.numpy_backend.loop import cpu_count
 
 from .records import NUMBER, OBJECT, TEXT, Field, Schema
 from .timing import timed

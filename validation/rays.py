@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from reference.camera import ray_slopes, world_from_camera_rotation
+from reference.equations.lights import toward_light
 from reference.post import flip
 from reference.scene import Scene
 
@@ -44,3 +45,11 @@ def contains_camera(scene: Scene) -> np.ndarray:
     """Per sphere, whether the camera is inside it (the report culls such a sphere: its root has z < 0)."""
     o = np.asarray(scene.camera.position, dtype=np.float64)
     return np.array([np.linalg.norm(np.asarray(s.center) - o) < s.radius for s in scene.spheres], dtype=bool)
+
+
+def toward_light_rows(light, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`reference.equations.lights.toward_light` at points given as rows ``(n, 3)``: the unit vectors
+    toward ``light`` as rows ``(n, 3)``, and the distances ``(n,)`` (``inf`` for a directional light)."""
+    w_light, distance = toward_light(light.direction, light.position, tuple(points.T))
+    return (np.stack(np.broadcast_arrays(*w_light, points[:, 0]), axis=-1)[:, :3],
+            np.broadcast_to(np.asarray(distance, points.dtype), points.shape[:1]))

@@ -44,9 +44,8 @@ from pathlib import Path
 import numpy as np
 
 from reference.camera import world_from_camera_rotation
-from reference.lights import toward_light
 from reference.output import write_exr, write_png
-from reference.render import render
+from reference import render
 from reference.scene import Scene
 from reference.dynamic_range import dynamic_range_scale
 
@@ -56,7 +55,7 @@ from .mitsuba_render import load_direct, render_centres, render_raw
 from .mitsuba_scene import to_mitsuba_dict
 from .mitsuba_trace import trace_front
 from .perceptual import perceptual
-from .rays import contains_camera, primary_rays
+from .rays import contains_camera, primary_rays, toward_light_rows
 from .records import FLAG, LIST, NUMBER, TEXT, Field, Schema, write_text
 from .runner import RUN_FIELDS, run_checks
 from .timing import timed
@@ -351,7 +350,7 @@ def explain(scene: Scene, variant: str, error: np.ndarray, bound: np.ndarray,
     segment_flip = np.zeros(rows.size, dtype=bool)
     evidence = [[] for _ in range(rows.size)]
     for k, light in enumerate(scene.lights):
-        w_light, distance = toward_light(light, point)
+        w_light, distance = toward_light_rows(light, point)
         at_terminator = np.abs(np.einsum("ij,ij->i", normal, w_light)) < limit
         flips = np.zeros(rows.size, dtype=bool)
         for j, blocker in enumerate(scene.spheres):

@@ -80,7 +80,7 @@ from tqdm import tqdm
 from reference.dynamic_range import dynamic_range_scale
 from reference.errors import SceneError
 from reference.output import atomic_path
-from reference.render import render
+from reference import render
 from reference.scene import Light, Scene, Sphere
 from reference.scenefile import load_scene, scene_from_dict
 

@@ -2,8 +2,8 @@
 
 Every case is a scene (rendered whole by :func:`reference.render`) and, for
 the geometric cases, a fan of rays through its sphere at chosen impact
-distances (sent through :func:`reference.sphere.hit_report` and
-:func:`reference.sphere.hit_stable` directly). Scenes are in camera space
+distances (sent through :func:`reference.equations.hit.hit_report` and
+:func:`reference.equations.hit.hit_stable` directly). Scenes are in camera space
 (the camera at the origin looking along +Z), one sphere each, built in
 float64; the render stores them in the precision under test. The cases that
 hold a NaN or an infinity are built from the dataclasses directly, since the

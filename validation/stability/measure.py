@@ -32,7 +32,7 @@ from reference import Sphere, render
 from reference.camera import ray_slopes
 from reference.numerics import numerics_for
 from reference.post import flip
-from reference.sphere import hit_report, hit_stable
+from reference.equations.hit import hit_report, hit_stable
 
 from ..bounds import UNIT_ROUNDOFF
 from .cases import Case, fan_rays
@@ -178,10 +178,10 @@ def fan_normals(sx, sy, z, sphere, numerics: str) -> np.ndarray:
     out = np.zeros(sx.shape + (3,), dtype)
     hit = np.isfinite(z)
     count = int(hit.sum())
-    center = np.broadcast_to(np.asarray(sphere.center, dtype), (count, 3))
+    center = tuple(np.full(count, c, dtype) for c in sphere.center)
     radius = np.full(count, sphere.radius, dtype)
     with np.errstate(all="ignore"):
-        out[hit] = numerics_for(numerics).surface(sx[hit], sy[hit], z[hit], center, radius)[1]
+        out[hit] = np.stack(numerics_for(numerics).surface(sx[hit], sy[hit], z[hit], center, radius)[1], axis=-1)
     return out
 
 

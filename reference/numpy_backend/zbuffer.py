@@ -11,8 +11,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .culling import spheres_in_tile
-from .sphere_arrays import SphereArrays
+from ..culling import spheres_in_tile
+from ..sphere_arrays import SphereArrays
 
 
 def nearest(sx, sy, spheres: SphereArrays, boxes: np.ndarray, row0: int, col0: int,
