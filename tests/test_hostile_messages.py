@@ -86,7 +86,7 @@ def test_scene_lists_of_none_are_a_scene_error(field):
 
 
 def test_render_outputs_as_one_string_is_a_clear_error():
-    with pytest.raises(ValueError, match="a sequence of names, e.g. \\('image',\\)"):
+    with pytest.raises(ValueError, match="outputs must be a sequence of names"):
         reference.render(reference.Scene(), outputs="image")
 
 
