@@ -4,8 +4,9 @@ The scene file's ``render.numerics`` names one of two sets of formulas:
 ``"report"``, the report's own, line for line, and ``"stable"``, the same
 quantities computed free of the cancellation, overflow and underflow that
 make the report's fragile at extreme scales (README, "Numerical stability").
-They differ in five places, the members of :class:`Numerics`: the hit, the
-surface point and normal, the view vector, the specular term and saturation.
+They differ in six places, the members of :class:`Numerics`: the hit, the
+surface point and normal, the view vector, the light vector and its distance,
+the specular term and saturation.
 :func:`numerics_for` makes the set once per render, for one array type's
 :class:`~reference.equations.ops.Ops`; the backends call its members and
 never ask which set they hold. Each member is the equation of
@@ -20,7 +21,7 @@ from functools import partial
 
 import numpy as np
 
-from .equations import hit, shading
+from .equations import hit, lights, shading
 from .equations.ops import NUMPY, Ops
 
 
@@ -38,6 +39,8 @@ class Numerics:
         ``surface(sx, sy, z, center, radius) -> (P, n)``, one hit per entry, 3-tuples.
     toward_camera : callable
         ``toward_camera(P) -> v``, "the unit vector toward the camera".
+    toward_light : callable
+        ``toward_light(direction, position, P) -> (w_light, distance)``, the unit vector toward a light.
     specular : callable
         ``specular(v, R, k)``, the specular term.
     saturate : callable
@@ -50,6 +53,7 @@ class Numerics:
     hit: Callable
     surface: Callable
     toward_camera: Callable
+    toward_light: Callable
     specular: Callable
     saturate: Callable
 
@@ -82,6 +86,7 @@ def report(ops: Ops) -> Numerics:
     """``numerics = "report"``: the report's formulas, as written."""
     return Numerics("report", hit=partial(hit.hit_report, ops=ops), surface=partial(hit.surface_report, ops=ops),
                     toward_camera=partial(shading.toward_camera_report, ops=ops),
+                    toward_light=partial(lights.toward_light, ops=ops),
                     specular=partial(shading.specular_report, ops=ops), saturate=partial(as_computed, ops=ops))
 
 
@@ -89,6 +94,7 @@ def stable(ops: Ops) -> Numerics:
     """``numerics = "stable"``."""
     return Numerics("stable", hit=partial(hit.hit_stable, ops=ops), surface=partial(hit.surface_stable, ops=ops),
                     toward_camera=partial(shading.toward_camera_stable, ops=ops),
+                    toward_light=partial(lights.toward_light_stable, ops=ops),
                     specular=partial(shading.specular_stable, ops=ops), saturate=partial(saturate, ops=ops))
 
 

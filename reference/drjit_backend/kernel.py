@@ -29,7 +29,7 @@ import numpy as np
 from .. import camera as camera_rays
 from .. import dynamic_range
 from ..equations import albedo as patterns
-from ..equations import lights, shading, shadow
+from ..equations import shading, shadow
 from ..equations.vectors import dot
 from ..numerics import numerics_for
 from ..scene import CameraSpaceScene
@@ -116,7 +116,7 @@ def trace(scene: CameraSpaceScene, T: Types, samples: int, params=None):
         k_exp = grads.get("camera.specular_exponent", _exponent(T, dtype.type(scene.camera.specular_exponent)))
         w_camera = formulas.toward_camera(p) if spheres.use_specular else None  # only where a specular term needs it
         for light in values:
-            w_light, distance = lights.toward_light(light.direction, light.position, p, ops=DRJIT)
+            w_light, distance = formulas.toward_light(light.direction, light.position, p)
             w_light = tuple(formulas.saturate(c) for c in w_light)
             lam = shading.lambertian(normal, w_light, ops=DRJIT) if spheres.use_lambert else None
             spec = (formulas.specular(w_camera, shading.reflect(normal, w_light), k_exp)

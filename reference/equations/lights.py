@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 
 from .ops import NUMPY, Ops
-from .vectors import dot
+from .vectors import dot, unit_stable
 
 
 def toward_light(direction, position, p, ops: Ops = NUMPY):
@@ -33,3 +33,25 @@ def toward_light(direction, position, p, ops: Ops = NUMPY):
     with ops.quiet():
         distance = ops.sqrt(dot(offset, offset))
         return tuple(o / distance for o in offset), distance
+
+
+def toward_light_stable(direction, position, p, ops: Ops = NUMPY):
+    """:func:`toward_light` with the distance by ``hypot`` and the unit vector by
+    :func:`~reference.equations.vectors.unit_stable` (``numerics = "stable"``).
+
+    ``sqrt(dot(offset, offset))`` squares the offset: at a scene scale of 1e-200
+    the square underflows to 0 (the unit vector becomes inf), at 1e200 it
+    overflows (the vector becomes 0). ``hypot`` squares nothing, so the
+    direction and the distance are those of scale 1 times the scale.
+
+    >>> w, distance = toward_light_stable(None, (1e-200, 5e-200, 7e-200), (1e-200, 2e-200, 3e-200))
+    >>> [round(float(c), 12) for c in w], round(float(distance) / 1e-200, 12)
+    ([0.0, 0.6, 0.8], 5.0)
+    >>> float(toward_light(None, (1e-200, 5e-200, 7e-200), (1e-200, 2e-200, 3e-200))[1])
+    0.0
+    """
+    if position is None:
+        return direction, math.inf
+    offset = tuple(q - p_i for q, p_i in zip(position, p))
+    distance = ops.hypot(ops.hypot(offset[0], offset[1]), offset[2])
+    return unit_stable(offset, ops=ops), distance

@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..equations import lights, shading
+from ..equations import shading
 from ..sphere_arrays import SphereArrays
 from . import shadows
 from .zbuffer import hit_indices
@@ -51,7 +51,8 @@ def radiance(sx, sy, z, ids, scene: CameraSpaceScene, spheres: SphereArrays, num
         k = dtype.type(scene.camera.specular_exponent)
         w_camera = numerics.toward_camera(p) if use_specular else None  # only where a specular term needs it
         for light in scene.lights:
-            w_light, distance = lights.toward_light(_vector(light.direction, dtype), _vector(light.position, dtype), p)
+            w_light, distance = numerics.toward_light(_vector(light.direction, dtype), _vector(light.position, dtype),
+                                                      p)
             w_light = tuple(numerics.saturate(c) for c in w_light)
             lam = shading.lambertian(n, w_light) if use_lambert else None
             spec = numerics.specular(w_camera, shading.reflect(n, w_light), k) if use_specular else None
