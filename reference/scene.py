@@ -36,9 +36,10 @@ MAX_SAMPLES = 64
 #: The renderers of ``render.backend``: NumPy (:mod:`reference.render`, the definition) or Dr.Jit
 #: (:mod:`reference.drjit_backend`, the same equations as one kernel).
 BACKENDS = ("numpy", "drjit")
-#: The magnitudes float32 holds at full precision: its smallest normal and its largest finite number. With
-#: ``render.precision = "float32"`` a scene's every nonzero number must lie within (README, "The scene file").
-FLOAT32_RANGE = (float(np.finfo(np.float32).tiny), float(np.finfo(np.float32).max))
+#: The magnitudes each precision holds at full precision: its smallest normal and its largest finite number.
+#: A scene file's every nonzero number must lie within its precision's (README, "The scene file").
+RANGES = {name: (float(np.finfo(name).tiny), float(np.finfo(name).max)) for name in ("float32", "float64")}
+FLOAT32_RANGE = RANGES["float32"]
 #: Fields that hold unit directions: a component below float32's range is 0 to its rounding, and is allowed.
 UNIT_FIELDS = ("direction", "axis")
 
@@ -262,23 +263,27 @@ def _numbers(value, where: str, unit: bool = False):
                                     f.name in UNIT_FIELDS)
 
 
-def check_float32(scene: Scene) -> None:
-    """A :class:`SceneError` for the first nonzero number of ``scene`` outside :data:`FLOAT32_RANGE`.
+def check_range(scene: Scene) -> None:
+    """A :class:`SceneError` for the first nonzero number of ``scene`` outside its precision's :data:`RANGES`.
 
-    Cast to float32 it would be inf, or 0 or a subnormal (which the Dr.Jit backend flushes to 0): a sphere
-    would vanish, or a weight be lost, without a word. Unit directions may hold tiny components. The scene
-    file applies it to every scene with ``render.precision = "float32"``
-    (:func:`reference.scenefile.scene_from_dict`); a scene built in code may call it, and the stability
-    study, which renders such values on purpose, does not.
+    In float32 a value beyond the range would be cast to inf, or to 0 or a subnormal: a sphere would vanish,
+    or a weight be lost, without a word. A subnormal (below the smallest normal number, in either precision)
+    is flushed to 0 by the drjit backend, where the NumPy backend keeps it: a specular exponent of 5e-324
+    gave ``0^0 = 1`` against ``0``. Unit directions may hold tiny components. The scene file applies it to
+    every scene (:func:`reference.scenefile.scene_from_dict`); a scene built in code may call it, and the
+    stability study, which renders such values on purpose, does not.
     """
-    tiny, huge = FLOAT32_RANGE
+    precision = scene.render.precision
+    tiny, huge = RANGES[precision]
     for where, value, unit in _numbers(scene, ""):
         size = abs(value)
         if size > huge or (0 < size < tiny and not unit):
-            side = (f"beyond float32's largest number, {huge:.3g}" if size > huge
-                    else f"below float32's smallest normal number, {tiny:.3g}")
-            raise SceneError(scene.source, where, f"is {value:g}, {side}: render.precision = \"float32\" holds "
-                             f"only magnitudes {tiny:.3g} to {huge:.3g} (or 0); use float64")
+            side = (f"beyond {precision}'s largest number, {huge:.3g}" if size > huge
+                    else f"below {precision}'s smallest normal number, {tiny:.3g} (a subnormal, which the drjit "
+                         "backend flushes to 0)")
+            advice = "; use float64" if precision == "float32" else ""
+            raise SceneError(scene.source, where, f"is {value:g}, {side}: render.precision = \"{precision}\" "
+                             f"holds magnitudes {tiny:.3g} to {huge:.3g} (or 0){advice}")
 
 
 @dataclass(frozen=True)

@@ -21,7 +21,7 @@ from typing import Any
 
 from .checks import check_keys, choice, rgb
 from .errors import SceneError, cut, read_float, shown
-from .scene import Bloom, Blur, Camera, Light, RenderSettings, Scene, Sphere, Stripes, check_float32
+from .scene import Bloom, Blur, Camera, Light, RenderSettings, Scene, Sphere, Stripes, check_range
 
 _TOP_KEYS = ("camera", "render", "spheres", "lights")
 _CAMERA_KEYS = tuple(f.name for f in fields(Camera))
@@ -278,9 +278,8 @@ def _within(field: str, prefix: str) -> bool:
 def scene_from_dict(data: dict, source: str = "<scene>") -> Scene:
     """Map a parsed scene file (the TOML's dictionary) onto a :class:`Scene`.
 
-    Anything but a dictionary of tables is a :class:`SceneError`, as a bad file is. With
-    ``render.precision = "float32"``, so is a number float32 cannot hold
-    (:func:`reference.scene.check_float32`).
+    Anything but a dictionary of tables is a :class:`SceneError`, as a bad file is; so is a number the
+    render's precision cannot hold at full precision (:func:`reference.scene.check_range`).
     """
     if not isinstance(data, dict):
         raise SceneError(source, "", f"a scene must be a table (a dict of camera, render, spheres, lights), got "
@@ -295,8 +294,7 @@ def scene_from_dict(data: dict, source: str = "<scene>") -> Scene:
         _light(entry, f"lights[{i}]", source) for i, entry in enumerate(_array(data, "lights", source))
     )
     scene = Scene(camera=camera, render=render, spheres=spheres, lights=lights, source=source)
-    if render.precision == "float32":
-        check_float32(scene)
+    check_range(scene)
     return scene
 
 

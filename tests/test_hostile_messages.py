@@ -109,12 +109,23 @@ def test_a_dataclass_in_a_message_is_named_not_dumped():
 ])
 def test_float32_refuses_a_value_it_cannot_hold(tmp_path, capsys, override, field):
     line = _line(tmp_path, capsys, extra=["--set", "render.precision=float32", "--set", override])
-    assert f": {field}: is " in line and 'render.precision = "float32" holds only magnitudes' in line, line
+    assert f": {field}: is " in line and 'render.precision = "float32" holds magnitudes' in line, line
 
 
-def test_float32_takes_tiny_direction_components_and_float64_takes_everything(tmp_path, capsys):
+def test_float32_takes_tiny_direction_components_and_float64_its_whole_normal_range(tmp_path, capsys):
     scene = tmp_path / "scene.toml"
     scene.write_text(GOOD.replace("direction = [1, 1, -1]", "direction = [1, 1e-300, -1]"))
     assert main(["render", str(scene), "-o", str(tmp_path / "a.png"), "--set", "render.precision=float32"]) == 0
-    assert main(["render", str(scene), "-o", str(tmp_path / "b.png"), "--set", "spheres[0].radius=1e-200"]) == 0
+    assert main(["render", str(scene), "-o", str(tmp_path / "b.png"), "--set", "spheres[0].radius=1e-300",
+                 "--set", "lights[0].intensity=1e308"]) == 0
     assert capsys.readouterr().err == ""
+
+
+@pytest.mark.parametrize("override, field", [
+    ("camera.specular_exponent=5e-324", "camera.specular_exponent"),  # 0^k: 0 in NumPy, 1 in Dr.Jit (k flushed)
+    ("camera.specular_exponent=1e-310", "camera.specular_exponent"),
+    ("spheres[0].center=[0, 0, 5e-310]", "spheres[0].center[2]"),  # a scene scaled by 1e-310: 59 hits against 159
+])
+def test_a_subnormal_is_refused_in_float64_as_the_drjit_backend_flushes_it(tmp_path, capsys, override, field):
+    line = _line(tmp_path, capsys, extra=["--set", override])
+    assert f": {field}: is " in line and "a subnormal, which the drjit backend flushes to 0" in line, line
