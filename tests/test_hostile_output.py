@@ -227,7 +227,11 @@ def test_output_paths_are_refused_for_the_right_reason(tmp_path, scene, capsys, 
 
 #: A render whose NPZ write stops half-way and says so, until a signal ends it.
 _SLOW_WRITE = textwrap.dedent("""
-    import sys, time
+    import signal, sys, time
+    # as from a terminal: a background job starts with SIGINT ignored, and Python then never raises Ctrl-C
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    for name in ("SIGTERM", "SIGHUP"):
+        signal.signal(getattr(signal, name), signal.SIG_DFL)
     import numpy as np
     def slow(handle, **arrays):
         handle.write(b"partial" * 1000)
