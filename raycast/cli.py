@@ -282,10 +282,41 @@ def run_render(args) -> int:
     if args.encode is not None and out.suffix.lower() != ".png":
         raise SceneError(f"--encode {args.encode}", "", f"applies to .png only, not {out.suffix} (linear values)")
     scene = load_scene(args.scene, args.set)
-    result = render(scene, outputs=outputs_for(out))
-    save(result, out, args.encode or "linear")
-    _notice_overflow(scene, result.image)
+    if out.suffix.lower() == ".npz" and scene.render.backend == "drjit":
+        image = _render_npz_by_parts(scene, out, render)
+    else:
+        result = render(scene, outputs=outputs_for(out))
+        save(result, out, args.encode or "linear")
+        image = result.image
+    _notice_overflow(scene, image)
     return 0
+
+
+def _render_npz_by_parts(scene, out, render):
+    """An NPZ of the drjit backend: its geometry rendered and written, then its image; returns the image.
+
+    The kernel's outputs stay resident until written: all four at 4096^2 in float64 are 0.94 GiB, with Dr.Jit's
+    own 0.09 GiB past the 1 GiB the command's memory may take. In two kernels at most the geometry is held.
+    """
+    import numpy as np
+
+    from reference.output import write_npz_parts
+
+    kept = []
+
+    def parts():
+        geometry = render(scene, outputs=("z", "sphere", "normal"))
+        arrays = {name: getattr(geometry, name) for name in ("z", "sphere", "normal")}
+        del geometry
+        while arrays:
+            yield arrays.popitem()
+        result = render(scene, outputs=("image",))
+        kept.append(result.image)
+        yield "image", result.image
+        yield "backend", np.array(result.backend)
+
+    write_npz_parts(out, parts())
+    return kept[0]
 
 
 #: What became of the values that overflowed, by ``render.numerics``.

@@ -259,6 +259,23 @@ def write_npz(path, result: RenderResult) -> None:
             np.savez_compressed(handle, **arrays)
 
 
+def write_npz_parts(path, parts) -> None:
+    """``parts``, an iterable of ``(name, array)``, as the compressed NPZ :func:`numpy.savez_compressed` writes,
+    whole or not at all.
+
+    Each array is written before the next is asked for, so a caller that makes
+    them one at a time holds one at a time (``raycast render`` with the drjit
+    backend, whose kernel's outputs all stay resident, renders an NPZ so).
+    """
+    import zipfile
+
+    with atomic_path(path) as tmp:
+        with zipfile.ZipFile(tmp, mode="w", compression=zipfile.ZIP_DEFLATED, allowZip64=True) as archive:
+            for name, array in parts:
+                with archive.open(f"{name}.npy", mode="w", force_zip64=True) as entry:
+                    np.lib.format.write_array(entry, np.asanyarray(array), allow_pickle=False)
+
+
 def write_render(path, result: RenderResult, encoding: str = "linear") -> None:
     """Write ``result`` in the format its suffix names (see :data:`FORMATS`)."""
     suffix = Path(path).suffix.lower()

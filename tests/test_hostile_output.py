@@ -313,3 +313,41 @@ def test_an_ignored_hangup_stays_ignored(tmp_path, scene):
     done = subprocess.run([sys.executable, "-c", code, str(scene), str(tmp_path / "o.png")], capture_output=True,
                           text=True, cwd=ROOT, timeout=60)
     assert (done.returncode, done.stderr) == (0, "")
+
+
+# --- 7. the drjit backend's NPZ: rendered and written in parts ----------------------------------------
+
+
+def test_a_drjit_npz_holds_what_one_render_of_all_outputs_gives(tmp_path, capsys):
+    pytest.importorskip("drjit", reason="drjit is not installed (pip install '.[drjit]')")
+    from reference import load_scene, render
+
+    scene_file = ROOT / "figures/scenes/fig01_two_spheres.toml"
+    overrides = ["camera.resolution=[24, 20]", "render.backend=drjit"]
+    out = tmp_path / "out.npz"
+    assert main(["render", str(scene_file), "-o", str(out), *[a for o in overrides for a in ("--set", o)]]) == 0
+    assert capsys.readouterr().err == ""
+    whole = render(load_scene(scene_file, overrides))
+    with np.load(out) as saved:
+        assert sorted(saved.files) == ["backend", "image", "normal", "sphere", "z"]
+        for name in ("image", "z", "sphere", "normal"):
+            np.testing.assert_array_equal(saved[name], getattr(whole, name))
+            assert saved[name].dtype == getattr(whole, name).dtype
+        assert str(saved["backend"]) == whole.backend
+
+
+@pytest.mark.slow
+def test_the_drjit_npz_at_4096_stays_under_1_gib():
+    pytest.importorskip("drjit", reason="drjit is not installed (pip install '.[drjit]')")
+    code = textwrap.dedent("""
+        import os, sys, tempfile
+        from raycast.cli import main
+        with tempfile.TemporaryDirectory() as folder:
+            code = main(["render", "figures/scenes/fig01_two_spheres.toml", "-o", os.path.join(folder, "o.npz"),
+                         "--set", "camera.resolution=[4096, 4096]", "--set", "render.backend=drjit"])
+        peak = next(int(line.split()[1]) * 1024 for line in open("/proc/self/status") if line.startswith("VmHWM"))
+        print(code, peak)
+    """)
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True)
+    code, peak = map(int, done.stdout.split())
+    assert code == 0 and peak < 2**30, peak / 2**30
