@@ -412,6 +412,10 @@ def command_inputs(key: str, args) -> dict:
         from figures.build import SCENES
 
         inputs.update({f"figure scene {p.name}": p for p in sorted(SCENES.glob("*.toml"))})
+    if key == "bench":
+        from validation.bench import ROOT, SCENES
+
+        inputs.update({f"bench scene {p.name}": p for pattern in SCENES.values() for p in sorted(ROOT.glob(pattern))})
     return inputs
 
 

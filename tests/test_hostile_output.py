@@ -89,6 +89,21 @@ def test_an_output_that_is_an_input_is_refused_before_any_work(tmp_path, capsys,
     assert scene.read_text() == GOOD and _hidden(tmp_path) == []
 
 
+@pytest.mark.parametrize("command, scene_file", [("bench", "figures/scenes/fig01_two_spheres.toml"),
+                                                 ("bench", "validation/bench_scenes/many_spheres.toml"),
+                                                 ("stability", None)])
+def test_a_command_that_reads_its_own_scenes_never_overwrites_them(tmp_path, capsys, monkeypatch, command,
+                                                                    scene_file):
+    _no_work(monkeypatch)
+    if scene_file is None:  # stability reads no file: its --json may be any new file, and the work begins
+        with pytest.raises(AssertionError, match="the work began"):
+            main([command, "--json", str(tmp_path / "s.json")])
+        return
+    before = (ROOT / scene_file).read_bytes()
+    assert main([command, "--json", str(ROOT / scene_file)]) == 2
+    assert "is the input bench scene" in _one_line(capsys) and (ROOT / scene_file).read_bytes() == before
+
+
 def test_a_report_folder_never_overwrites_an_input(tmp_path, scene, capsys):
     from reference.output import atomic_path, protected
 
