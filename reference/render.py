@@ -11,6 +11,8 @@ render never loads Dr.Jit.
 
 from __future__ import annotations
 
+import numpy as np
+
 from .numpy_backend import render as render_numpy
 from .result import OUTPUTS, RenderResult
 from .scene import Scene
@@ -20,7 +22,8 @@ def render_drjit(scene: Scene, outputs=OUTPUTS, **options) -> RenderResult:
     """:func:`reference.drjit_backend.render`, imported on first use (it loads Dr.Jit)."""
     from .drjit_backend import render as render_kernel
 
-    return render_kernel(scene, outputs, **options)
+    with np.errstate(all="ignore"):  # as in the NumPy backend: overflow is the numerics' to handle, not NumPy's
+        return render_kernel(scene, outputs, **options)
 
 
 #: The backends by the scene file's ``render.backend``.

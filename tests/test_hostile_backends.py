@@ -69,3 +69,18 @@ def test_valid_documents_of_any_range_render_alike_on_both_backends(text):
 @given(st.one_of(RAW, VALID))
 def test_any_scene_document_renders_alike_on_both_backends_many_more(text):
     _agree(text)
+
+
+def test_the_drjit_backend_renders_values_beyond_float32_without_numpys_warnings():
+    """A scene built in code (the scene file refuses it) in float32, of values beyond float32's range."""
+    import warnings
+
+    from reference import Camera, Light, RenderSettings, Scene, Sphere, render
+
+    scene = Scene(camera=Camera(resolution=(8, 8)), render=RenderSettings(precision="float32", backend="drjit"),
+                  spheres=(Sphere(center=(0, 0, 1e200), radius=1e199),),
+                  lights=(Light(direction=(1, 1, -1), intensity=1e300),))
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        result = render(scene)
+    assert [str(w.message) for w in seen] == [] and result.image.shape == (8, 8, 3)
