@@ -112,6 +112,17 @@ def pixels(hi: int):
     return lambda text: _integer(text, 1, hi)
 
 
+def _positive(text: str) -> float:
+    """``text`` as a finite number > 0, or an :class:`argparse.ArgumentTypeError`."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
+    return value
+
+
 def _spp(text: str) -> int:
     return _integer(text, 1, MAX_SPP, square=True)
 
@@ -238,16 +249,21 @@ def build_parser() -> argparse.ArgumentParser:
                        help="write the measurements as JSON (fields: validation/bench.py, DOCUMENT)")
 
     fit = _command(sub, "fit", "recover scene fields from a target image by gradient descent",
-                   "Adam on the drjit backend's gradients, from a start scene; writes the fitted scene as a complete "
-                   "scene file and, with --report, a loss plot.")
+                   "Adam on the drjit backend's gradients of the mean squared error, from a start scene; its learning "
+                   "rate starts at LR and decays geometrically to LR/100 at the last of N steps (LR * "
+                   "0.01^(step/(N-1))). Writes the fitted scene as a complete scene file and, with --report, a loss "
+                   "plot; a progress bar with the loss goes to stderr where it is a terminal.")
     fit.add_argument("target", help="target image: .exr, .npz or .png, as raycast render writes it")
     fit.add_argument("--scene", required=True, metavar="START", help="the start " + scene_help)
     fit.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                      help="override a field of the start scene (repeatable)")
     fit.add_argument("--free", nargs="+", required=True, metavar="FIELD",
-                     help="fields to recover, e.g. lights[0].color spheres[1].albedo")
+                     help="fields to recover, e.g. lights[0].color spheres[1].albedo, or one component of one: "
+                          "spheres[0].center[0]")
     fit.add_argument("--steps", type=lambda text: _integer(text, 1, 100_000), default=200, metavar="N",
                      help="Adam steps (1..100000; default 200)")
+    fit.add_argument("--lr", type=_positive, default=0.02, metavar="LR",
+                     help="the first step's learning rate, in the fields' units (default 0.02)")
     fit.add_argument("--out", default="fit.toml", type=OUTPUT_FILE, metavar="FIT",
                      help="the fitted scene file (default fit.toml)")
     fit.add_argument("--report", default=None, type=OUTPUT_FOLDER, metavar="DIR",

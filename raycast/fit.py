@@ -1,21 +1,35 @@
 """Fitting scene fields to a target image by gradient descent through the drjit backend.
 
-``raycast fit TARGET --scene START.toml [--set FIELD=VALUE]... --free FIELD... [--steps N] [--out FIT.toml]
-[--report DIR]``
+``raycast fit TARGET --scene START.toml [--set FIELD=VALUE]... --free FIELD... [--steps N] [--lr LR]
+[--out FIT.toml] [--report DIR]``
 
 The loss is the mean squared difference between the render and the target
 over every pixel and channel (for a PNG target, the render clipped to
 ``[0, 1]`` as a PNG stores it); its gradient comes from
 :func:`reference.drjit_render.gradient`, the steps from Dr.Jit's Adam
-(``drjit.opt.Adam``) with a learning rate decaying geometrically from
-:data:`LEARNING_RATE` to a hundredth of it. After each step the fields are
-put back into the scene file's ranges (colours and weights ``>= 0``, a
+(``drjit.opt.Adam``) with the learning rate of :func:`schedule`: from
+``--lr`` (default :data:`LEARNING_RATE`) at the first step, decaying
+geometrically to a hundredth of it at the last. After each step the fields
+are put back into the scene file's ranges (colours and weights ``>= 0``, a
 radius ``> 0``) and the scene is validated as a file is (directions
-normalised). Dr.Jit is imported only when a fit runs.
+normalised). A free field is a scene field (``spheres[0].center``) or one
+component of a list (``spheres[0].center[0]``): the other components stay
+as they are. Dr.Jit is imported only when a fit runs.
+
+A fit ends before its first step, in one line, where it cannot work: a
+target with NaN or infinite values, or a free field on which the image does
+not depend at the start (its gradient is exactly 0: a light of intensity 0,
+a scene with no sphere the light reaches, ``camera.specular_exponent`` with
+no specular sphere).
 """
 
 from __future__ import annotations
 
+import errno
+import math
+import os
+import re
+import stat
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,7 +45,10 @@ from validation.records import check_writable, write_text
 
 #: Adam's first learning rate (the fields' units per step); it decays to a hundredth over the steps.
 LEARNING_RATE = 0.02
+#: The learning rate of the last step, as a share of the first.
+FINAL_SHARE = 0.01
 STEPS = 200
+
 #: Fields that must stay > 0 (others that are numbers >= 0 are clamped at 0; positions, centres
 #: and directions are free).
 _POSITIVE = ("radius",)
@@ -48,16 +65,60 @@ class Fit:
     values: dict
 
 
+def schedule(step: int, steps: int, first: float = LEARNING_RATE) -> float:
+    """Adam's learning rate at ``step`` (0-based) of ``steps``: ``first 0.01^(step/(steps-1))``, as ``--help`` states it.
+
+    >>> schedule(0, 200, 0.5), schedule(199, 200, 0.5)
+    (0.5, 0.005)
+    """
+    return first * FINAL_SHARE ** (step / max(1, steps - 1))
+
+
+def split_component(field: str) -> tuple[str, int | None]:
+    """``(field, k)`` of a free field: ``spheres[0].center[2]`` is component 2 of ``spheres[0].center``.
+
+    >>> split_component("spheres[0].center[2]"), split_component("lights[1].color")
+    (('spheres[0].center', 2), ('lights[1].color', None))
+    """
+    field = field.strip()
+    match = re.fullmatch(r"(.+\.\w+)\[(\d+)\]", field)
+    return (match[1], int(match[2])) if match else (field, None)
+
+
+def _target_path(path: Path) -> None:
+    """A :class:`SceneError` naming why ``path`` cannot be read as a target: missing, a folder, not a regular file."""
+    try:
+        mode = path.stat().st_mode
+    except OSError as error:
+        reasons = {errno.ENOENT: "no such file", errno.ENAMETOOLONG: "the file name is too long",
+                   errno.EACCES: "cannot read: permission denied", errno.ENOTDIR: "a part of the path is not a folder"}
+        raise SceneError(str(path), "", reasons.get(error.errno, f"cannot read: {os.strerror(error.errno or 0)}")) \
+            from None
+    if stat.S_ISDIR(mode):
+        raise SceneError(str(path), "", "is a folder, not an image file")
+    if not stat.S_ISREG(mode):
+        raise SceneError(str(path), "", "is not a regular file")
+
+
 def read_target(path: str | Path, encoding: str = "linear") -> np.ndarray:
     """A target image ``(N, M, 3)`` in output orientation, as ``raycast render`` writes it.
 
     ``.exr``: linear RGB; ``.npz``: its ``image`` array; ``.png``: 8-bit
-    values over 255, decoded from sRGB with colour-science if ``encoding = "srgb"``.
+    values over 255, decoded from sRGB with colour-science if ``encoding = "srgb"``
+    (``srgb`` with another format is refused, as ``raycast render`` refuses it).
+
+    Raises
+    ------
+    SceneError
+        The path is missing, a folder or not a regular file; the format is
+        unknown or the file damaged; the image is not RGB, or has NaN or
+        infinite values (a fit needs a finite target).
     """
     path = Path(path)
-    if not path.is_file():
-        raise SceneError(str(path), "", "no such file")
+    _target_path(path)
     suffix = path.suffix.lower()
+    if encoding != "linear" and suffix != ".png":
+        raise SceneError(f"--encode {encoding}", "", f"applies to .png only, not {suffix or 'no suffix'} (linear values)")
     try:
         if suffix == ".exr":
             import OpenEXR
@@ -85,6 +146,9 @@ def read_target(path: str | Path, encoding: str = "linear") -> np.ndarray:
         raise SceneError(str(path), "", f"cannot read the image: {error}") from None
     if image.ndim != 3 or image.shape[2] != 3:
         raise SceneError(str(path), "", f"must be an RGB image, got an array of shape {image.shape}")
+    bad = int(np.count_nonzero(~np.isfinite(image)))
+    if bad:
+        raise SceneError(str(path), "", f"{bad} of {image.size} values are NaN or infinite; a fit needs a finite target")
     return image
 
 
@@ -107,6 +171,46 @@ def _in_range(field: str, value: np.ndarray, start: np.ndarray) -> np.ndarray:
     return np.maximum(value, 0)
 
 
+class _Free:
+    """The free fields of a fit: each a scene field or one component of it, and the scene fields they belong to."""
+
+    def __init__(self, scene: Scene, fields, field_value):
+        self.names = [f.strip() for f in fields]
+        self.parts = [split_component(f) for f in self.names]
+        self.bases = list(dict.fromkeys(base for base, _ in self.parts))
+        self.start_values = {base: np.array(field_value(scene, base), np.float64) for base in self.bases}
+        seen = set()
+        for name, (base, k) in zip(self.names, self.parts):
+            value = self.start_values[base]
+            if k is not None and value.ndim == 0:
+                raise SceneError(scene.source, name, f"{base} is a number, not a list: free it as {base}")
+            if k is not None and k >= value.size:
+                raise SceneError(scene.source, name, f"{base} has {value.size} components, 0-{value.size - 1}")
+            parts = set(range(value.size)) if k is None else {k}
+            if {(base, j) for j in parts} & seen:
+                raise SceneError(scene.source, name, f"{base} is freed more than once")
+            seen |= {(base, j) for j in parts}
+
+    def start(self) -> dict:
+        """Each free field's value at the start (an array, or a float)."""
+        return self.pick(self.start_values)
+
+    def pick(self, values: dict) -> dict:
+        """Each free field's part of the scene fields' ``values`` (values or gradients)."""
+        return {name: np.asarray(values[base], np.float64) if k is None else float(np.asarray(values[base])[k])
+                for name, (base, k) in zip(self.names, self.parts)}
+
+    def scene_values(self, free: dict) -> dict:
+        """The scene fields' values with the free components set (others as at the start)."""
+        out = {base: value.copy() for base, value in self.start_values.items()}
+        for name, (base, k) in zip(self.names, self.parts):
+            if k is None:
+                out[base] = np.asarray(free[name], np.float64).reshape(out[base].shape)
+            else:
+                out[base][k] = free[name]
+        return out
+
+
 def fit(scene: Scene, target: np.ndarray, fields, *, steps: int = STEPS, learning_rate: float = LEARNING_RATE,
         clip: bool = False, progress: bool | None = None) -> Fit:
     """Recover ``fields`` of ``scene`` from ``target`` by gradient descent (Adam) on the mean squared error.
@@ -118,11 +222,22 @@ def fit(scene: Scene, target: np.ndarray, fields, *, steps: int = STEPS, learnin
     target : ndarray, shape (N, M, 3)
         In output orientation, the scene's resolution.
     fields : sequence of str
-        Dotted fields, as :func:`reference.drjit_render.gradient` takes them.
+        Dotted fields, as :func:`reference.drjit_render.gradient` takes them,
+        or one component of one (``spheres[0].center[0]``).
     steps : int
         Adam steps.
+    learning_rate : float
+        The first step's learning rate; the schedule is :func:`schedule`.
     clip : bool
         Compare the render clipped to ``[0, 1]`` (a PNG target).
+    progress : bool, optional
+        Show a progress bar with the loss on stderr (default: where stderr is a terminal).
+
+    Raises
+    ------
+    SceneError
+        A field is unknown or not differentiable, the target's size is not the
+        scene's, or a free field does not affect the image at the start.
     """
     from reference.drjit_render import field_value, gradient, types  # first: it chooses the libLLVM Dr.Jit loads
 
@@ -132,8 +247,10 @@ def fit(scene: Scene, target: np.ndarray, fields, *, steps: int = STEPS, learnin
     n, m = scene.camera.resolution
     if target.shape != (n, m, 3):
         raise SceneError("target", "", f"is {target.shape[0]} x {target.shape[1]} pixels, the scene renders {n} x {m}")
-    fields = [f.strip() for f in fields]
-    start = {f: np.array(field_value(scene, f), np.float64) for f in fields}
+    if not (math.isfinite(learning_rate) and learning_rate > 0):
+        raise SceneError("--lr", "", f"must be a finite number > 0, got {learning_rate:g}")
+    free = _Free(scene, fields, field_value)
+    start = free.start()
     T = types(scene.render.precision)
     goal = T.Tensor(target.astype(scene.render.precision))
 
@@ -144,26 +261,55 @@ def fit(scene: Scene, target: np.ndarray, fields, *, steps: int = STEPS, learnin
     optimizer = Adam(lr=learning_rate)
     for f, value in start.items():
         optimizer[f] = T.Float(np.atleast_1d(value))
+    _check_affects(gradient, scene, free, T)
     losses = []
     show = sys.stderr.isatty() if progress is None else progress
     current = scene
     with tqdm(total=steps, desc="fit", unit="step", disable=not show, file=sys.stderr) as bar:
         for step in range(steps + 1):
-            values = {f: _in_range(f, optimizer[f].numpy().astype(np.float64), start[f]) for f in fields}
-            values = {f: v if start[f].ndim else v[0] for f, v in values.items()}
-            current = with_values(scene, values)
-            value, grads = gradient(current, loss, fields)
+            values = {f: _in_range(base, optimizer[f].numpy().astype(np.float64), np.atleast_1d(start[f]))
+                      for f, (base, _) in zip(free.names, free.parts)}
+            values = {f: v if np.ndim(start[f]) else v[0] for f, v in values.items()}
+            current = with_values(scene, free.scene_values(values))
+            value, grads = gradient(current, loss, free.bases)
+            grads = free.pick(grads)
             losses.append(value)
+            bar.set_postfix(loss=f"{value:.4g}")
             if step == steps:
                 break
-            for f in fields:
+            for f in free.names:
                 dr.set_grad(optimizer[f], T.Float(np.atleast_1d(grads[f])))
-            optimizer.set_learning_rate(learning_rate * 0.01 ** (step / max(1, steps - 1)))
+            optimizer.set_learning_rate(schedule(step, steps, learning_rate))
             optimizer.step()
-            bar.set_postfix(loss=f"{value:.3g}")
             bar.update()
-    final = {f: np.array(field_value(current, f), np.float64) for f in fields}
+    final = free.pick({base: field_value(current, base) for base in free.bases})
     return Fit(current, tuple(losses), start, final)
+
+
+def _check_affects(gradient, scene: Scene, free: _Free, T) -> None:
+    """A :class:`SceneError` naming the first free field on which the image does not depend at the start.
+
+    The test is the gradient of a fixed random weighting of the image's
+    values (not of the loss, which is flat where the start is the target):
+    exactly 0 for a field the image does not depend on, almost never
+    otherwise. Dr.Jit refuses the backward pass where no free field enters
+    the image at all.
+    """
+    import drjit as dr
+
+    n, m = scene.camera.resolution
+    weights = T.Tensor(np.random.default_rng(0).uniform(0.5, 1.5, (n, m, 3)).astype(scene.render.precision))
+    try:
+        _, grads = gradient(scene, lambda image: dr.sum(image * weights, axis=None).array, free.bases)
+    except RuntimeError as error:
+        if "does not depend on the input variable" not in str(error):
+            raise
+        grads = {base: np.zeros_like(value) for base, value in free.start_values.items()}
+    for field, value in free.pick(grads).items():
+        if not np.any(np.asarray(value) != 0):
+            raise SceneError(scene.source, field, "the image does not depend on it at the start (e.g. a light of "
+                             "intensity 0, no sphere, no lit sphere, or a specular exponent with no specular sphere); "
+                             "nothing to fit")
 
 
 def write_scene(path: str | Path, scene: Scene, comment: str = "") -> None:
@@ -193,7 +339,7 @@ def plot_losses(path: str | Path, losses) -> None:
 
 
 def main(args) -> int:
-    """``raycast fit TARGET --scene START.toml --free FIELD... [--steps N] [--out FIT.toml] [--report DIR]``."""
+    """``raycast fit TARGET --scene START.toml --free FIELD... [--steps N] [--lr LR] [--out FIT.toml] [--report DIR]``."""
     if args.steps < 1:
         raise SceneError("--steps", "", f"must be >= 1, got {args.steps}")
     out = check_writable(args.out)
@@ -202,12 +348,13 @@ def main(args) -> int:
     report = check_writable(args.report, folder=True) if args.report else None
     scene = load_scene(args.scene, args.set)
     target = read_target(args.target, args.encode)
-    result = fit(scene, target, args.free, steps=args.steps, clip=Path(args.target).suffix.lower() == ".png")
+    result = fit(scene, target, args.free, steps=args.steps, learning_rate=args.lr,
+                 clip=Path(args.target).suffix.lower() == ".png")
     lines = [f"raycast fit {args.target} from {args.scene}: loss {result.losses[0]:.4g} -> {result.losses[-1]:.4g} "
              f"in {args.steps} steps"]
     for f in result.values:
-        lines.append(f"{f}: {np.array2string(result.start[f], precision=6)} -> "
-                     f"{np.array2string(result.values[f], precision=6)}")
+        lines.append(f"{f}: {np.array2string(np.asarray(result.start[f]), precision=6)} -> "
+                     f"{np.array2string(np.asarray(result.values[f]), precision=6)}")
     write_scene(out, result.scene, "\n".join(lines))
     if report is not None:
         report.mkdir(parents=True, exist_ok=True)
