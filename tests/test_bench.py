@@ -97,29 +97,101 @@ def test_targets_pass_and_fall_short_by_their_rule():
     rows = [("reference", "numpy float64", "report", [1.0, 1.0, 2.0]),
             ("reference", "numpy float32", "report", [0.5, 0.5, 1.0]),
             ("reference", "drjit float64", "report", [0.2, 0.1, 0.5]),
+            ("limit", "fused float64", "report", [0.1, 0.1, 0.25]),
             ("reference", "drjit float32", "report", [0.4, 0.2, 1.0]),
+            ("limit", "fused float32", "report", [0.4, 0.2, 1.0]),
             ("mitsuba", "llvm_ad_rgb", "all_lights", [0.4, 0.2, 2.0]),
             ("mitsuba", "llvm_ad_rgb", "direct", [0.1, 0.1, 0.1]),
             ("mitsuba", "scalar_rgb", "direct", [2.5, 3.0, 1.0]),
             ("raycast render", "numpy float64", "report", [9.0, 9.0, 9.0])]
     throughput = [{"scene": "fig1", "renderer": renderer, "variant": variant, "integrator": integrator,
+                   "device": "drjit llvm" if variant.startswith(("drjit", "fused")) else "numpy",
                    "round_seconds": seconds} for renderer, variant, integrator, seconds in rows]
+    # a drjit row on a CUDA device has no target and does not replace the CPU row's
+    throughput.append({**throughput[4], "device": "drjit cuda", "round_seconds": [1e-6] * 3})
     # the many-spheres scene: only its drjit float32 row and Mitsuba's, so only that target of its own
     throughput += [{**row, "scene": "many_spheres", "round_seconds": [s / 4 for s in row["round_seconds"]]}
-                   for row in throughput if row["variant"] in ("drjit float32", "llvm_ad_rgb")]
+                   for row in throughput[:10] if row["variant"] in ("drjit float32", "llvm_ad_rgb")
+                   and row["integrator"] != "direct"]
     resolution = [{"resolution": 4096, "peak_memory_bytes": 0.5 * bench.GIB}]
-    spheres = [{"spheres": 10, "seconds": 1.0}, {"spheres": 1000, "seconds": 3.5}]
-    verdicts = {t["name"]: (t["value"], t["status"]) for t in bench.targets(throughput, resolution, spheres)}
-    assert verdicts == {
+
+    def point(count, variant, seconds, over=None, device="drjit llvm"):
+        return {"spheres": count, "lights": count, "variant": variant, "device": device, "seconds": seconds,
+                "speedup_over_mitsuba_direct": over, "peak_memory_bytes": seconds}
+
+    spheres = [point(10, "numpy float64", 1.0, device="numpy"), point(1000, "numpy float64", 3.5, device="numpy"),
+               point(1000, "drjit float32", 0.1), point(100_000, "drjit float32", 0.9),
+               point(100_000, "drjit float32", 0.01, device="drjit cuda"), point(20_000, "drjit float32", 0.5, 12.0)]
+    lights = [point(2000, "numpy float64", 1.0, device="numpy"), point(2000, "drjit float64", 12.0),
+              point(1, "drjit float64", 11.5)]
+    verdicts = {t["name"]: (t["value"], t["status"]) for t in bench.targets(throughput, resolution, spheres, lights)}
+    expected = {
         "fig1_1024_equal_work_float64_over_llvm_ad_rgb_all_lights": (0.4, "short"),  # median of 0.4, 0.2, 1
         "fig1_1024_equal_work_float32_over_llvm_ad_rgb_all_lights": (0.8, "pass"),  # of 0.8, 0.4, 2
         "fig1_1024_reference_over_scalar_rgb_direct": (2.5, "pass"),  # of 2.5, 3, 0.5
-        "fig1_1024_drjit_float64_over_llvm_ad_rgb_all_lights": (2.0, "pass"),  # of 2, 2, 4
+        "fig1_1024_drjit_float64_over_llvm_ad_rgb_all_lights": (2.0, "short"),  # of 2, 2, 4; 3 required
         "fig1_1024_drjit_float32_over_llvm_ad_rgb_all_lights": (1.0, "short"),  # of 1, 1, 2
         "many_spheres_1024_drjit_float32_over_llvm_ad_rgb_all_lights": (1.0, "short"),  # the same ratios
+        "fig1_1024_drjit_float64_over_llvm_ad_rgb_direct": (0.5, "short"),  # of 0.5, 1, 0.2
+        "fig1_1024_drjit_float32_over_llvm_ad_rgb_direct": (0.25, "short"),  # of 0.25, 0.5, 0.1
+        "fig1_1024_drjit_float64_time_over_limit": (2.0, "short"),  # of 2, 1, 2
+        "fig1_1024_drjit_float32_time_over_limit": (1.0, "pass"),
         "peak_memory_gib_4096": (0.5, "pass"),
         "time_1000_spheres_over_10": (3.5, "short"),
+        "drjit_float32_time_100000_spheres_over_1000": (9.0, "pass"),  # the CPU rows, not cuda's
+        "drjit_float32_20000_spheres_over_llvm_ad_rgb_direct": (12.0, "pass"),
+        "drjit_float64_2000_lights_time_over_numpy": (12.0, "short"),
+        "drjit_float64_peak_memory_2000_lights_over_1": (12.0 / 11.5, "pass"),
     }
+    assert {name: status for name, (_, status) in verdicts.items()} == {n: s for n, (_, s) in expected.items()}
+    assert {name: value for name, (value, _) in verdicts.items()} == pytest.approx({n: v for n, (v, _) in expected.items()})
+
+
+def test_series_targets_are_skipped_where_their_points_were_not_measured():
+    resolution = [{"resolution": 4096, "peak_memory_bytes": 2.0 * bench.GIB}]
+    assert [t["name"] for t in bench.targets([], resolution, [], [])] == ["peak_memory_gib_4096"]
+
+
+def test_series_caps_leave_out_the_costly_points():
+    at = {count: [(r.renderer, r.variant, r.integrator) for r in bench._capped(bench.SERIES_RENDERERS,
+                                                                             ("llvm_ad_rgb", bench.DRJIT), count)]
+          for count in (1000, 20_000, 100_000)}
+    assert ("reference", "numpy float64", "report") in at[1000] and ("mitsuba", "llvm_ad_rgb", "direct") in at[20_000]
+    assert at[100_000] == [("reference", "drjit float32", "report")]  # no cuda here, no NumPy, no Mitsuba
+    assert bench._capped(bench.SERIES_RENDERERS, (), 10) == [bench.SERIES_RENDERERS[0]]
+
+
+def test_series_points_take_mitsubas_ratio_round_by_round(monkeypatch):
+    """Scripted seconds: ours 1, 2, 1 s; Mitsuba direct 2, 2, 4 s: ratios 2, 1, 4 (median 2)."""
+    script = iter([(9.0, 0.5, 0, None), (9.0, 0.0, 0, None)] + [(s, 0.0, 0, None) for s in (1.0, 2.0, 2.0, 2.0, 1.0, 4.0)])
+    monkeypatch.setattr(bench, "_once", lambda call, clock: next(script))
+    rows = [bench.Renderer("reference", "numpy float64", "report", True, lambda scene: (None, None), None),
+            bench.Renderer("mitsuba", "llvm_ad_rgb", "direct", False, lambda scene: (None, None), None,
+                           output=lambda result: (None, "llvm"))]
+    ours, theirs = bench.series_points(None, rows, rounds=3)
+    assert ours["speedup_over_mitsuba_direct"] == 2.0 and ours["speedup_over_mitsuba_direct_spread"] == [1.0, 4.0]
+    assert (ours["seconds"], ours["seconds_spread"], ours["compile_seconds"]) == (1.0, [1.0, 2.0], 0.5)
+    assert theirs["speedup_over_mitsuba_direct"] == 1.0 and theirs["device"] == "llvm"
+
+
+def test_a_second_process_finds_the_kernels_in_dr_jits_on_disk_cache(tmp_path):
+    """raycast render with the drjit backend in two fresh processes with one new HOME: the first compiles
+    (nothing cached), the second finds every kernel in ~/.drjit and compiles almost nothing."""
+    pytest.importorskip("drjit")
+    if bench.DRJIT not in bench.drjit_devices():
+        pytest.skip("Dr.Jit's LLVM backend does not run here")
+    overrides = ["render.shadows=true", "render.backend=drjit", f"camera.field_of_view={1 + rng_salt()}"]
+    cold = bench.run_command(bench.fig1_path(), ".png", 16, overrides, str(tmp_path))
+    warm = bench.run_command(bench.fig1_path(), ".png", 16, overrides, str(tmp_path))
+    assert cold["kernels"] == warm["kernels"] > 0
+    assert cold["cache_hits"] == 0 and warm["cache_hits"] == warm["kernels"]
+    assert warm["compile"] < cold["compile"] / 10
+    assert (tmp_path / ".drjit").is_dir()
+
+
+def rng_salt() -> float:
+    """A value no earlier run has used, so that no cache elsewhere holds the kernel (the HOME is new anyway)."""
+    return float(np.random.default_rng().integers(1, 1000)) / 1e4
 
 
 def test_interleaved_rounds_call_each_renderer_in_turn():
@@ -202,6 +274,7 @@ def test_throughput_and_target_rows_are_their_schemas():
     rows = bench.throughput(scene, (), bench.RENDERERS[:2], rounds=2)
     assert [tuple(r) for r in rows] == [bench.THROUGHPUT.names()] * 2
     resolution = [{"resolution": 16, "peak_memory_bytes": 1.0}]
-    spheres = [{"spheres": 10, "seconds": 1.0}, {"spheres": 1000, "seconds": 2.0}]
+    spheres = [{"spheres": 10, "seconds": 1.0, "variant": "numpy float64", "device": "numpy"},
+               {"spheres": 1000, "seconds": 2.0, "variant": "numpy float64", "device": "numpy"}]
     targets = bench.targets(rows, resolution, spheres)
     assert {tuple(t) for t in targets} == {bench.TARGET.names()}

@@ -71,7 +71,7 @@ from reference.render import render
 from reference.scene import Light
 from reference.scenefile import load_scene
 
-from . import all_lights
+from . import all_lights, fused_limit
 from .many_spheres import sphere_field
 from .measure import describe, machine, time_call
 from .mitsuba_render import load_direct, render_loaded
@@ -85,12 +85,24 @@ ROOT = Path(__file__).resolve().parents[1]
 FIG1 = "figures/scenes/fig01_*.toml"
 #: The throughput's scenes, by name: Fig 1 (2 spheres, 2 lights) and 100 small spheres (2 lights).
 SCENES = {"fig1": FIG1, "many_spheres": "validation/bench_scenes/many_spheres.toml"}
-#: :attr:`Renderer.needs` of the drjit backend's rows (runs where :func:`drjit_device` finds a device).
+#: :attr:`Renderer.needs` of the drjit backend's rows on the CPU (Dr.Jit's LLVM backend, :func:`drjit_devices`).
 DRJIT = "drjit"
+#: :attr:`Renderer.needs` of the drjit backend's rows on a CUDA device (where :func:`drjit_devices` finds one).
+DRJIT_CUDA = "drjit cuda"
 THROUGHPUT_RESOLUTION = 1024
 RESOLUTIONS = (256, 512, 1024, 2048, 4096)
-SPHERE_COUNTS = (1, 10, 100, 1000)
-LIGHT_COUNTS = (1, 2, 4, 8, 16)
+#: The sphere-count series: :func:`validation.many_spheres.sphere_field` (20% of the image covered, two lights),
+#: shadows on, at :data:`THROUGHPUT_RESOLUTION`.
+SPHERE_COUNTS = (10, 100, 1_000, 10_000, 20_000, 100_000)
+#: The light-count series: Fig 1's spheres under :func:`lights_around` directional lights, shadows on, 16 x 16.
+LIGHT_COUNTS = (1, 10, 100, 1000, 2000)
+LIGHT_RESOLUTION = 16
+#: The largest count each series row is measured at, by (renderer, variant, integrator), where its cost would
+#: dominate the run: the NumPy backend's shadow loop takes about 8 s at 1000 spheres at 1024^2 on 2 cores,
+#: Mitsuba's ``load_dict`` about 15 s at 100,000 spheres (its render is timed, its load is not, but is paid).
+SERIES_CAPS = {("reference", "numpy float64", "report"): 1_000, ("mitsuba", "llvm_ad_rgb", "direct"): 20_000}
+#: Interleaved rounds of each point of the sphere- and light-count series.
+SERIES_ROUNDS = 3
 MITSUBA_VARIANTS = ("llvm_ad_rgb", "scalar_rgb")
 GIB = 2**30
 #: Calls timed after the warm-up (median): more than the studies' default, as the machine may be shared.
@@ -108,15 +120,30 @@ DOCUMENT = Schema("raycast bench --json", (
                              "rows of SCALING"),
     Field("targets", LIST, "one TARGET row per target"),
 ))
+#: One renderer at one point of the sphere- or light-count series (:func:`series_points`).
+_SERIES_POINT = (
+    Field("renderer", TEXT, "reference or mitsuba"), Field("variant", TEXT, "as in THROUGHPUT"),
+    Field("integrator", TEXT, "report (ours, shadows on) or direct (Mitsuba's default, one light sample)"),
+    Field("device", TEXT, "where it ran, as in THROUGHPUT"),
+    Field("seconds", NUMBER, "median seconds of the interleaved rounds"),
+    Field("seconds_spread", LIST, "[min, max] seconds over the rounds"),
+    Field("first_call_seconds", NUMBER, "seconds of the warm-up call"),
+    Field("compile_seconds", NUMBER, "JIT compile seconds of the warm-up call (0 for the NumPy backend)"),
+    Field("speedup_over_mitsuba_direct", NUMBER, "Mitsuba direct's seconds over this row's in the same round, "
+                                                 "median over the rounds (null: Mitsuba not measured at this point)"),
+    Field("speedup_over_mitsuba_direct_spread", LIST, "[min, max] of that ratio over the rounds"),
+    Field("rounds", NUMBER, "interleaved rounds measured"),
+)
 _RATE = (Field("seconds", NUMBER, "median seconds of the calls after the warm-up"),
          Field("rays_per_second", NUMBER, "camera rays N M S^2 over seconds"),
          Field("first_call_seconds", NUMBER, "seconds of the warm-up call"))
 #: One renderer's throughput on one scene (a :class:`Renderer` of :data:`RENDERERS`).
 THROUGHPUT = Schema("one throughput row of raycast bench --json", (
     Field("scene", TEXT, "the scene's name in SCENES"),
-    Field("renderer", TEXT, "reference, mitsuba or raycast render (the CLI, a subprocess)"),
+    Field("renderer", TEXT, "reference, limit (validation.fused_limit: the smallest fused Dr.Jit kernel of the "
+                            "same image), mitsuba or raycast render (the CLI, a subprocess)"),
     Field("variant", TEXT, "numpy float64 / float32 or drjit float64 / float32 (the reference's backends), "
-                           "or the Mitsuba variant"),
+                           "fused float64 / float32 (the limit), or the Mitsuba variant"),
     Field("device", TEXT, "where it ran: numpy, drjit llvm or drjit cuda (RenderResult.backend), or the Mitsuba "
                           "variant's llvm, cuda or scalar"),
     Field("integrator", TEXT, "what is rendered: report (ours, shadows on), all_lights or direct (Mitsuba)"),
@@ -157,15 +184,25 @@ SCALING = {
         Field("memory_before_render_bytes", NUMBER, "the same, before the render"),
         Field("array_peak_bytes", NUMBER, "peak of the render's own allocations (tracemalloc)"))),
     "spheres": Schema("one sphere-count row of raycast bench --json", (
-        Field("spheres", NUMBER, "sphere count"), Field("covered_fraction", NUMBER, "share of pixels hit"),
-        *_RATE)),
-    "lights": Schema("one light-count row of raycast bench --json", (Field("lights", NUMBER, "light count"), *_RATE)),
+        Field("spheres", NUMBER, "sphere count (validation.many_spheres.sphere_field, shadows on)"),
+        Field("covered_fraction", NUMBER, "share of pixels hit"), *_SERIES_POINT)),
+    "lights": Schema("one light-count row of raycast bench --json", (
+        Field("lights", NUMBER, "light count (lights_around, on Fig 1's spheres, shadows on, 16 x 16)"),
+        *_SERIES_POINT,
+        Field("peak_memory_bytes", NUMBER, "peak resident set of a fresh process rendering the image"))),
     "settings": Schema("one settings row of raycast bench --json", (
         Field("numerics", TEXT, "report or stable"), Field("precision", TEXT, "float64 or float32"), *_RATE,
         Field("time_ratio", NUMBER, "seconds over those of report/float64"))),
-    "render_command": Schema("one output-format row of raycast bench --json", (
+    "render_command": Schema("one raycast render row of raycast bench --json", (
         Field("format", TEXT, "the output file's suffix: .png, .exr or .npz"),
-        Field("resolution", NUMBER, "image side, pixels (Fig 1)"),
+        Field("resolution", NUMBER, "image side, pixels (Fig 1, shadows on)"),
+        Field("backend", TEXT, "render.backend: numpy or drjit"),
+        Field("kernel_cache", TEXT, "the drjit backend's on-disk kernel cache (~/.drjit) at the start: empty "
+                                    "(a fresh HOME) or warm (the same HOME, after one run); none for numpy"),
+        Field("seconds", NUMBER, "wall seconds of the fresh process, interpreter start-up included"),
+        Field("compile_seconds", NUMBER, "JIT compile seconds in it, from Dr.Jit's kernel history (0 for numpy)"),
+        Field("kernels", NUMBER, "JIT kernels it launched"),
+        Field("cache_hits", NUMBER, "of those, the ones found in Dr.Jit's kernel cache (in memory or on disk)"),
         Field("peak_memory_bytes", NUMBER, "peak resident set of a fresh process running raycast render -o OUT "
                                            "(its main(), as the console script): load, render, encode, write"))),
 }
@@ -190,10 +227,15 @@ import tracemalloc
 from reference.render import render
 from reference.scenefile import load_scene
 
-scene = load_scene(sys.argv[1], sys.argv[2:])
+where = [a.split("=", 1)[1] for a in sys.argv[2:] if a.startswith("--where=")]
+scene = load_scene(sys.argv[1], [a for a in sys.argv[2:] if not a.startswith("--where=")])
 before = high_water()
 tracemalloc.start()
-render(scene, outputs=("image",), progress=False)
+if where:
+    from validation.bench import _drjit_backend
+    _drjit_backend().render(scene, ("image",), where=where[0])
+else:
+    render(scene, outputs=("image",), progress=False)
 arrays = tracemalloc.get_traced_memory()[1]
 print(json.dumps({"before": before, "peak": high_water(), "arrays": arrays}))
 """
@@ -217,16 +259,36 @@ def throughput_scene(name: str):
     return with_resolution(load_scene(scene_path(name), ["render.shadows=true"]), THROUGHPUT_RESOLUTION)
 
 
-def drjit_device() -> str | None:
-    """The Dr.Jit device the drjit backend runs on here (:func:`reference.drjit_render.device`), or ``None``
-    with a one-line notice on stderr where it cannot run (Dr.Jit missing, or its libLLVM too old)."""
-    try:
-        from reference import drjit_render
+def _drjit_backend():
+    """The drjit backend's module (its ``render(scene, outputs, where=)`` and ``device()``); importing it chooses
+    the libLLVM Dr.Jit loads."""
+    from reference import drjit_render
 
-        return drjit_render.device()[0]
+    return drjit_render
+
+
+def drjit_devices() -> tuple[str, ...]:
+    """The :attr:`Renderer.needs` of the drjit rows that run here: :data:`DRJIT` where Dr.Jit's LLVM backend
+    renders (libLLVM new enough), :data:`DRJIT_CUDA` where it finds a CUDA device; a one-line notice on stderr
+    for each that does not run, and for a CUDA device found."""
+    try:
+        backend = _drjit_backend()
     except (ImportError, SceneError) as error:
         print(f"raycast bench: the drjit backend not measured: {error}", file=sys.stderr)
-        return None
+        return ()
+    import drjit as dr
+
+    found = []
+    version = dr.detail.llvm_version()
+    if dr.has_backend(dr.JitBackend.LLVM) and version[0] >= backend.LLVM_MAJOR:
+        found.append(DRJIT)
+    else:
+        print(f"raycast bench: the drjit rows on llvm not measured: libLLVM {'.'.join(map(str, version))} is older "
+              f"than {backend.LLVM_MAJOR}", file=sys.stderr)
+    if dr.has_backend(dr.JitBackend.CUDA):
+        found.append(DRJIT_CUDA)
+        print("raycast bench: a CUDA device was found: the drjit rows also run on cuda", file=sys.stderr)
+    return tuple(found)
 
 
 def with_resolution(scene, n: int, m: int | None = None):
@@ -345,16 +407,36 @@ def _ours(result) -> tuple:
     return result.image, result.backend
 
 
-def _reference(precision: str, backend: str = "numpy") -> Renderer:
+def _reference(precision: str, backend: str = "numpy", where: str = "llvm") -> Renderer:
+    """The reference's row in ``precision`` with ``backend``; the drjit backend on ``where`` (llvm or cuda)."""
+
     def prepare(scene):
         case = replace(scene, render=replace(scene.render, precision=precision, backend=backend))
-        return (lambda: render(case, outputs=("image",), progress=False)), DRJIT if backend == DRJIT else None
+        if backend != DRJIT:
+            return (lambda: render(case, outputs=("image",), progress=False)), None
+        drjit_render = _drjit_backend().render
+        return (lambda: drjit_render(case, ("image",), where=where)), DRJIT
 
     row = Renderer("reference", f"{backend} {precision}", "report", True, prepare, ours_rays, scenes=tuple(SCENES),
                    precision=precision, output=_ours)
-    if backend == DRJIT:
+    if backend == DRJIT and where == "cuda":
+        row = replace(row, needs=DRJIT_CUDA)
+    elif backend == DRJIT:
         row = replace(row, needs=DRJIT, cold_compile=lambda name: cold_compile_seconds(name, precision))
     return row
+
+
+def _limit(precision: str, where: str = "llvm") -> Renderer:
+    """The ``limit`` row: :mod:`validation.fused_limit`'s kernel of the same image, on Fig 1."""
+
+    def prepare(scene):
+        case = replace(scene, render=replace(scene.render, precision=precision))
+        _drjit_backend()  # the libLLVM, as the backend's rows load it
+        return (lambda: fused_limit.render_image(case, where)), DRJIT
+
+    return Renderer("limit", f"fused {precision}", "report", True, prepare, ours_rays,
+                    needs=DRJIT if where == "llvm" else DRJIT_CUDA, precision=precision,
+                    output=lambda image: (image, f"drjit {where}"))
 
 
 #: A fresh process's first drjit render of a throughput scene: prints its compile seconds and cache hits.
@@ -413,12 +495,14 @@ def _command_line() -> Renderer:
     return Renderer("raycast render", "numpy float64", "report", True, prepare, ours_rays)
 
 
+#: The drjit rows, on the CPU and where a CUDA device is found on it (each also measured by the GPU script).
+DRJIT_RENDERERS = tuple(row(precision, *args) for where in ("llvm", "cuda") for precision in ("float64", "float32")
+                        for row, args in ((_reference, (DRJIT, where)), (_limit, (where,))))
 #: The throughput table's rows, the first the reference every ratio is taken to.
 RENDERERS = (
     _reference("float64"),
     _reference("float32"),
-    _reference("float64", DRJIT),
-    _reference("float32", DRJIT),
+    *DRJIT_RENDERERS,
     _mitsuba("llvm_ad_rgb", all_lights.NAME),
     _mitsuba("llvm_ad_rgb", "direct"),
     _mitsuba("scalar_rgb", "direct"),
@@ -520,45 +604,88 @@ def _environment() -> dict:
     return env
 
 
-#: ``raycast render`` run by its own entry point in a fresh process; prints its exit code and peak memory.
+#: ``raycast render`` run by its own entry point in a fresh process; prints its exit code, peak memory and, with
+#: ``render.backend=drjit``, the JIT kernels it launched, their compile seconds and how many the cache held.
 _COMMAND_MEMORY = _HIGH_WATER + """
+drjit = "render.backend=drjit" in sys.argv
+if drjit:
+    from reference.libllvm import prepare_libllvm
+    prepare_libllvm()
+    import drjit as dr
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
 from raycast.cli import main
 code = main(sys.argv[1:])
-print(json.dumps({"code": code, "peak": high_water()}))
+kernels = [k for k in dr.kernel_history() if "codegen_time" in k] if drjit else []
+print(json.dumps({"code": code, "peak": high_water(), "kernels": len(kernels),
+                  "compile": sum(k["codegen_time"] + k["backend_time"] for k in kernels) / 1000,
+                  "cache_hits": sum(1 for k in kernels if k.get("cache_hit"))}))
 """
 #: The output formats whose ``raycast render`` peak memory is measured (series ``render_command``).
 COMMAND_FORMATS = (".png", ".exr", ".npz")
 
 
-def command_peak_memory(path: Path, suffix: str, size: int) -> int:
-    """Peak resident set, in bytes, of ``raycast render PATH -o OUT.suffix`` at ``size x size`` in a fresh process.
+def run_command(path: Path, suffix: str, size: int, overrides=(), home: str | None = None) -> dict:
+    """``raycast render PATH -o OUT.suffix`` at ``size x size`` (``--set`` each of ``overrides``) in a fresh process:
+    its wall seconds and what :data:`_COMMAND_MEMORY` prints. ``home``: the process's ``HOME`` (where Dr.Jit keeps
+    its on-disk kernel cache, ``~/.drjit``).
 
     The command as users run it: parsing, loading, rendering, encoding and
-    writing the file, measured by ``VmHWM`` as :func:`peak_memory` is.
+    writing the file, the peak resident set measured by ``VmHWM`` as
+    :func:`peak_memory` measures it.
     """
     with tempfile.TemporaryDirectory() as folder:
         argv = ["render", str(path), "-o", str(Path(folder) / f"out{suffix}"), "--set",
-                f"camera.resolution=[{size}, {size}]"]
-        done = subprocess.run([sys.executable, "-c", _COMMAND_MEMORY, *argv], env=_environment(),
-                              capture_output=True, text=True, check=True)
-    measured = json.loads(done.stdout)
+                f"camera.resolution=[{size}, {size}]", *(arg for o in overrides for arg in ("--set", o))]
+        env = {**_environment(), **({"HOME": home} if home else {})}
+        start = time.perf_counter()
+        done = subprocess.run([sys.executable, "-c", _COMMAND_MEMORY, *argv], env=env, capture_output=True,
+                              text=True, check=True)
+        seconds = time.perf_counter() - start
+    measured = json.loads(done.stdout.strip().splitlines()[-1])
     if measured["code"] != 0:
         raise RuntimeError(f"raycast {' '.join(argv)} exited {measured['code']}: {done.stderr.strip()}")
-    return measured["peak"]
+    return {**measured, "seconds": seconds}
 
 
-def command_series(path: Path) -> list[dict]:
-    """Peak memory of ``raycast render`` to each of :data:`COMMAND_FORMATS` at the largest of :data:`RESOLUTIONS`."""
+def command_peak_memory(path: Path, suffix: str, size: int) -> int:
+    """Peak resident set, in bytes, of ``raycast render PATH -o OUT.suffix`` at ``size x size`` in a fresh process
+    (:func:`run_command`)."""
+    return run_command(path, suffix, size)["peak"]
+
+
+def _command_row(measured: dict, suffix: str, size: int, backend: str, cache: str) -> dict:
+    return {"format": suffix, "resolution": size, "backend": backend, "kernel_cache": cache,
+            "seconds": measured["seconds"], "compile_seconds": measured["compile"], "kernels": measured["kernels"],
+            "cache_hits": measured["cache_hits"], "peak_memory_bytes": measured["peak"]}
+
+
+def command_series(path: Path, variants=(DRJIT,)) -> list[dict]:
+    """``raycast render`` in fresh processes: to each of :data:`COMMAND_FORMATS` at the largest of
+    :data:`RESOLUTIONS` with the NumPy backend (and to .npz with the drjit backend); and its first-call time at
+    :data:`THROUGHPUT_RESOLUTION` to .png, shadows on, NumPy against drjit, the latter with an empty and with a
+    warm on-disk kernel cache (two processes with one fresh ``HOME``)."""
     size = RESOLUTIONS[-1]
-    return [{"format": suffix, "resolution": size, "peak_memory_bytes": command_peak_memory(path, suffix, size)}
-            for suffix in COMMAND_FORMATS]
+    rows = [_command_row(run_command(path, suffix, size), suffix, size, "numpy", "none") for suffix in COMMAND_FORMATS]
+    shadows = "render.shadows=true"
+    rows.append(_command_row(run_command(path, ".png", THROUGHPUT_RESOLUTION, [shadows]), ".png",
+                             THROUGHPUT_RESOLUTION, "numpy", "none"))
+    if DRJIT in variants:
+        with tempfile.TemporaryDirectory() as home:
+            for cache in ("empty", "warm"):
+                measured = run_command(path, ".png", THROUGHPUT_RESOLUTION, [shadows, "render.backend=drjit"], home)
+                rows.append(_command_row(measured, ".png", THROUGHPUT_RESOLUTION, "drjit", cache))
+        rows.append(_command_row(run_command(path, ".npz", size, ["render.backend=drjit"]), ".npz", size, "drjit",
+                                 "warm"))
+    return rows
 
 
 def command_targets(rows: list[dict]) -> list[dict]:
-    """Each format's ``raycast render`` peak memory: under 1 GiB."""
-    return [TARGET.check({"name": f"render_command_peak_memory_gib_{row['format'][1:]}_{row['resolution']}",
+    """Each format's ``raycast render`` peak memory at the largest resolution: under 1 GiB."""
+    return [TARGET.check({"name": f"render_command_peak_memory_gib_{row['format'][1:]}_{row['resolution']}"
+                                  + ("_drjit" if row["backend"] == DRJIT else ""),
                           "value": row["peak_memory_bytes"] / GIB, "target": 1.0, "comparison": "<=",
-                          "status": "pass" if row["peak_memory_bytes"] <= GIB else "short"}) for row in rows]
+                          "status": "pass" if row["peak_memory_bytes"] <= GIB else "short"})
+            for row in rows if row["resolution"] == RESOLUTIONS[-1]]
 
 
 def resolution_series(path: Path, scene) -> list[dict]:
@@ -572,13 +699,52 @@ def resolution_series(path: Path, scene) -> list[dict]:
     return rows
 
 
-def sphere_series() -> list[dict]:
-    """The reference on :data:`SPHERE_COUNTS` small spheres at constant covered area, 1024^2."""
+#: The rows of the sphere- and light-count series: the NumPy backend, the drjit backend (float32 on the CPU, and on
+#: cuda where found; float64 too for the lights, against the NumPy backend's float64) and Mitsuba's ``direct``.
+SERIES_RENDERERS = (_reference("float64"), _reference("float32", DRJIT), _reference("float32", DRJIT, "cuda"),
+                    _mitsuba("llvm_ad_rgb", "direct"))
+LIGHT_RENDERERS = (_reference("float64"), _reference("float64", DRJIT), _reference("float32", DRJIT),
+                   _reference("float32", DRJIT, "cuda"))
+
+
+def _capped(renderers, variants, count: int) -> list:
+    """The renderers that run here and are measured at ``count`` (:data:`SERIES_CAPS`)."""
+    return [r for r in renderers if (r.needs is None or r.needs in variants)
+            and count <= SERIES_CAPS.get((r.renderer, r.variant, r.integrator), math.inf)]
+
+
+def series_points(scene, renderers, rounds: int = SERIES_ROUNDS) -> list[dict]:
+    """Each renderer on ``scene``, interleaved after one warm-up call each: median seconds and spread, and
+    Mitsuba ``direct``'s time over each row's, round by round (where a ``direct`` row is among them)."""
+    calls = [r.prepare(scene) for r in renderers]
+    warm = [_once(call, clock) for call, clock in calls]
+    seconds = interleaved(calls, rounds)
+    direct = next((k for k, r in enumerate(renderers) if r.integrator == "direct"), None)
     rows = []
-    for count in SPHERE_COUNTS:
+    for r, (first, compile_seconds, _, result), times in zip(renderers, warm, seconds):
+        over, spread = _median_and_spread([theirs / t for theirs, t in zip(seconds[direct], times)]
+                                          if direct is not None else [])
+        rows.append({"renderer": r.renderer, "variant": r.variant, "integrator": r.integrator,
+                     "device": r.output(result)[1], "seconds": statistics.median(times),
+                     "seconds_spread": [min(times), max(times)], "first_call_seconds": first,
+                     "compile_seconds": compile_seconds, "speedup_over_mitsuba_direct": over,
+                     "speedup_over_mitsuba_direct_spread": spread, "rounds": rounds})
+    return rows
+
+
+def sphere_series(variants=(), counts=SPHERE_COUNTS, rounds: int = SERIES_ROUNDS) -> list[dict]:
+    """:data:`SERIES_RENDERERS` on ``counts`` small spheres at constant covered area
+    (:func:`validation.many_spheres.sphere_field`), shadows on, 1024^2; each renderer up to its :data:`SERIES_CAPS`."""
+    rows = []
+    for count in counts:
         scene = sphere_field(count, resolution=THROUGHPUT_RESOLUTION)
-        covered = float((render(scene, outputs=("sphere",), progress=False).sphere >= 0).mean())
-        rows.append({"spheres": count, "covered_fraction": covered, **time_reference(scene)})
+        scene = replace(scene, render=replace(scene.render, shadows=True))
+        covered = float((render(scene, outputs=("sphere",), progress=False).sphere >= 0).mean()) \
+            if count <= 1000 or DRJIT not in variants else float((_drjit_backend().render(
+                replace(scene, render=replace(scene.render, backend=DRJIT)), ("sphere",), where="llvm").sphere >= 0
+            ).mean())
+        rows += [{"spheres": count, "covered_fraction": covered, **row}
+                 for row in series_points(scene, _capped(SERIES_RENDERERS, variants, count), rounds)]
     return rows
 
 
@@ -593,10 +759,36 @@ def lights_around(count: int) -> tuple[Light, ...]:
     return tuple(lights)
 
 
-def light_series(scene) -> list[dict]:
-    """The reference on ``scene``'s spheres under 1 to 16 directional lights."""
-    return [{"lights": count, **time_reference(replace(scene, lights=lights_around(count)))}
-            for count in LIGHT_COUNTS]
+def light_scene(scene, count: int):
+    """``scene``'s spheres under ``count`` :func:`lights_around`, shadows on, at :data:`LIGHT_RESOLUTION`."""
+    return with_resolution(replace(scene, lights=lights_around(count), render=replace(scene.render, shadows=True)),
+                           LIGHT_RESOLUTION)
+
+
+def light_series(scene, variants=(), counts=LIGHT_COUNTS, rounds: int = SERIES_ROUNDS) -> list[dict]:
+    """:data:`LIGHT_RENDERERS` on ``scene``'s spheres under ``counts`` directional lights (:func:`light_scene`),
+    and each one's peak memory in a fresh process (:func:`scene_peak_memory`)."""
+    rows = []
+    for count in counts:
+        case = light_scene(scene, count)
+        usable = _capped(LIGHT_RENDERERS, variants, count)
+        for r, row in zip(usable, series_points(case, usable, rounds)):
+            backend, precision = r.variant.split()
+            where = row["device"].split()[-1]
+            memory = scene_peak_memory(case, [f"render.backend={backend}", f"render.precision={precision}"],
+                                       where if backend == DRJIT else None)
+            rows.append({"lights": count, **row, "peak_memory_bytes": memory["peak"]})
+    return rows
+
+
+def scene_peak_memory(scene, overrides: list[str], where: str | None = None) -> dict:
+    """:func:`peak_memory` of ``scene`` (written to a scene file first); the drjit backend on ``where``."""
+    from raycast.fit import write_scene
+
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "scene.toml"
+        write_scene(path, scene)
+        return peak_memory(path, [*overrides, *((f"--where={where}",) if where else ())])
 
 
 def settings_series(scene) -> list[dict]:
@@ -613,7 +805,8 @@ def settings_series(scene) -> list[dict]:
 
 
 #: The throughput targets: (name, scene, Mitsuba's variant and integrator, the reference's variant, required
-#: speed-up): the NumPy backend on Fig 1, and the drjit backend on every scene in each precision (2x, issue 17).
+#: speed-up): the NumPy backend on Fig 1; the drjit backend on every scene in each precision against
+#: ``all_lights`` (3x, issue 22; it was 2x in issue 17) and on Fig 1 against ``direct``, Mitsuba's default (3x).
 THROUGHPUT_TARGETS = (
     ("fig1_1024_equal_work_float64_over_llvm_ad_rgb_all_lights", "fig1", ("llvm_ad_rgb", all_lights.NAME),
      "numpy float64", 0.5),
@@ -621,20 +814,31 @@ THROUGHPUT_TARGETS = (
      "numpy float32", 0.5),
     ("fig1_1024_reference_over_scalar_rgb_direct", "fig1", ("scalar_rgb", "direct"), "numpy float64", 2.0),
     *((f"{scene}_1024_drjit_{precision}_over_llvm_ad_rgb_all_lights", scene, ("llvm_ad_rgb", all_lights.NAME),
-       f"drjit {precision}", 2.0) for scene in SCENES for precision in ("float64", "float32")),
+       f"drjit {precision}", 3.0) for scene in SCENES for precision in ("float64", "float32")),
+    *((f"fig1_1024_drjit_{precision}_over_llvm_ad_rgb_direct", "fig1", ("llvm_ad_rgb", "direct"),
+       f"drjit {precision}", 3.0) for precision in ("float64", "float32")),
 )
+#: The drjit backend's time over the ``limit`` row's (validation.fused_limit) on Fig 1, at most.
+LIMIT_TARGET = 1.5
 
 
-def targets(throughput_rows, resolution_rows, sphere_rows) -> list[dict]:
-    """The targets (:data:`THROUGHPUT_TARGETS`, memory, sphere count), each ``pass`` or ``short``.
+def _series_seconds(rows, key: str, variant: str) -> dict:
+    """``{count: seconds}`` of the CPU rows of ``variant`` in a sphere- or light-count series."""
+    return {row[key]: row["seconds"] for row in rows if row["variant"] == variant and row["device"] != "drjit cuda"}
+
+
+def targets(throughput_rows, resolution_rows, sphere_rows, light_rows=()) -> list[dict]:
+    """The targets (:data:`THROUGHPUT_TARGETS`, the limit, memory, sphere and light counts), each ``pass`` or ``short``.
 
     A throughput target's value is Mitsuba's seconds over the reference's in
     the same round, the median over the rounds, on the same image: the equal-work ones against
     ``all_lights``, the ``scalar_rgb`` one against ``direct`` (what a
     Mitsuba user runs there; Python's ``all_lights`` would be timed, not Mitsuba).
+    The drjit rows on a CUDA device have no targets. A series target is
+    skipped where its points were not measured.
     """
     seconds_of = {(row["scene"], row["variant"], row["integrator"]): row["round_seconds"] for row in throughput_rows
-                  if row["renderer"] != "raycast render"}
+                  if row["renderer"] != "raycast render" and row.get("device") != "drjit cuda"}
     rows = []
 
     def target(name, value, goal, at_least):
@@ -642,15 +846,39 @@ def targets(throughput_rows, resolution_rows, sphere_rows) -> list[dict]:
         rows.append(TARGET.check({"name": name, "value": value, "target": goal,
                                   "comparison": ">=" if at_least else "<=", "status": "pass" if passed else "short"}))
 
+    def ratio(theirs_key, ours_key):
+        return statistics.median([theirs / mine for theirs, mine in zip(seconds_of[theirs_key], seconds_of[ours_key])])
+
     for name, scene, mitsuba, ours, goal in THROUGHPUT_TARGETS:
         theirs_key, ours_key = (scene, *mitsuba), (scene, ours, "report")
         if theirs_key in seconds_of and ours_key in seconds_of:
-            ratios = [theirs / mine for theirs, mine in zip(seconds_of[theirs_key], seconds_of[ours_key])]
-            target(name, statistics.median(ratios), goal, True)
+            target(name, ratio(theirs_key, ours_key), goal, True)
+    for precision in ("float64", "float32"):
+        ours_key, limit_key = ("fig1", f"drjit {precision}", "report"), ("fig1", f"fused {precision}", "report")
+        if ours_key in seconds_of and limit_key in seconds_of:
+            target(f"fig1_1024_drjit_{precision}_time_over_limit", ratio(ours_key, limit_key), LIMIT_TARGET, False)
     largest = resolution_rows[-1]
     target(f"peak_memory_gib_{largest['resolution']}", largest["peak_memory_bytes"] / GIB, 1.0, False)
-    seconds = {row["spheres"]: row["seconds"] for row in sphere_rows}
-    target("time_1000_spheres_over_10", seconds[1000] / seconds[10], 3.0, False)
+    numpy_spheres = _series_seconds(sphere_rows, "spheres", "numpy float64")
+    if {10, 1000} <= set(numpy_spheres):
+        target("time_1000_spheres_over_10", numpy_spheres[1000] / numpy_spheres[10], 3.0, False)
+    drjit_spheres = _series_seconds(sphere_rows, "spheres", "drjit float32")
+    if {1000, 100_000} <= set(drjit_spheres):
+        target("drjit_float32_time_100000_spheres_over_1000", drjit_spheres[100_000] / drjit_spheres[1000], 10.0,
+               False)
+    at_20k = [row["speedup_over_mitsuba_direct"] for row in sphere_rows if row["spheres"] == 20_000
+              and row["variant"] == "drjit float32" and row["device"] != "drjit cuda"
+              and row["speedup_over_mitsuba_direct"] is not None]
+    if at_20k:
+        target("drjit_float32_20000_spheres_over_llvm_ad_rgb_direct", at_20k[0], 10.0, True)
+    numpy_lights, drjit_lights = (_series_seconds(light_rows, "lights", v) for v in ("numpy float64", "drjit float64"))
+    most = max(LIGHT_COUNTS)
+    if most in numpy_lights and most in drjit_lights:
+        target(f"drjit_float64_{most}_lights_time_over_numpy", drjit_lights[most] / numpy_lights[most], 10.0, False)
+    memory = {row["lights"]: row["peak_memory_bytes"] for row in light_rows if row["variant"] == "drjit float64"
+              and row["device"] != "drjit cuda"}
+    if {1, most} <= set(memory):
+        target(f"drjit_float64_peak_memory_{most}_lights_over_1", memory[most] / memory[1], 1.1, False)
     return rows
 
 
@@ -660,16 +888,18 @@ def main(args) -> int:
     path = fig1_path()
     scene = with_resolution(load_scene(path), THROUGHPUT_RESOLUTION)
     variants = available_variants(MITSUBA_VARIANTS, "raycast bench")
-    runs_here = (*variants, *((DRJIT,) if drjit_device() is not None else ()))
+    runs_here = (*variants, *drjit_devices())
     info = machine()
     print(f"Machine: {describe(info)}")
+    if DRJIT_CUDA in runs_here:
+        print("A CUDA device was found: the drjit rows run on llvm (the CPU) and on cuda.")
     results = {"machine": info, "scenes": {name: str(scene_path(name).relative_to(ROOT)) for name in SCENES},
                "resolution": THROUGHPUT_RESOLUTION, "shadows": True}
     stages = [("throughput", lambda: [row for name in SCENES
                                       for row in throughput(throughput_scene(name), runs_here, name=name)]),
-              ("resolution", lambda: resolution_series(path, scene)), ("spheres", sphere_series),
-              ("lights", lambda: light_series(scene)), ("settings", lambda: settings_series(scene)),
-              ("render_command", lambda: command_series(path))]
+              ("resolution", lambda: resolution_series(path, scene)), ("spheres", lambda: sphere_series(runs_here)),
+              ("lights", lambda: light_series(scene, runs_here)), ("settings", lambda: settings_series(scene)),
+              ("render_command", lambda: command_series(path, runs_here))]
     measured = {}
     for name, measure in tqdm(stages, desc="bench", unit="series", disable=not sys.stderr.isatty(), file=sys.stderr):
         measured[name] = measure()
@@ -677,28 +907,46 @@ def main(args) -> int:
     results["load_average_after"] = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
     info["libllvm"] = loaded_libllvm()  # loaded by the first Mitsuba measurement
     results["scaling"] = {name: [SCALING[name].check(row) for row in rows] for name, rows in measured.items()}
-    _print("Throughput at 1024 x 1024, 1 sample per pixel, shadows on (interleaved rounds, scene by scene)",
-           results["throughput"], ["scene", "renderer", "variant", "device", "integrator", "equal_work", "seconds",
-                                   "seconds_spread", "shadow_rays", "rays_per_second", "first_call_seconds",
-                                   "compile_seconds", "cold_compile_seconds", "reference_speedup", "speedup_over_mitsuba",
-                                   "speedup_over_mitsuba_spread", "max_abs_difference_to_mitsuba",
-                                   "max_abs_difference_to_reference"])
-    _print("Resolution (Fig 1)", results["scaling"]["resolution"],
-           ["resolution", "seconds", "rays_per_second", "peak_memory_bytes", "array_peak_bytes"])
-    _print("Sphere count at constant covered area (1024 x 1024)", results["scaling"]["spheres"],
-           ["spheres", "covered_fraction", "seconds", "rays_per_second"])
-    _print("Lights (Fig 1's spheres, 1024 x 1024)", results["scaling"]["lights"],
-           ["lights", "seconds", "rays_per_second"])
-    _print("Numerics and precision (Fig 1, 1024 x 1024)", results["scaling"]["settings"],
-           ["numerics", "precision", "seconds", "time_ratio"])
-    _print("raycast render -o OUT (Fig 1)", results["scaling"]["render_command"],
-           ["format", "resolution", "peak_memory_bytes"])
+    print_results(results)
     results["targets"] = targets(results["throughput"], results["scaling"]["resolution"],
-                                 results["scaling"]["spheres"]) + command_targets(results["scaling"]["render_command"])
+                                 results["scaling"]["spheres"], results["scaling"]["lights"]) \
+        + command_targets(results["scaling"]["render_command"])
     _print("Targets", results["targets"], ["name", "value", "comparison", "target", "status"])
     if json_path is not None:
         write_json(json_path, DOCUMENT.check(results))
     return 0
+
+
+#: The columns printed of the sphere- and light-count series.
+_SERIES_COLUMNS = ["renderer", "variant", "device", "integrator", "seconds", "seconds_spread", "first_call_seconds",
+                   "speedup_over_mitsuba_direct", "speedup_over_mitsuba_direct_spread"]
+
+
+def print_results(results: dict) -> None:
+    """The tables of what was measured (the ``throughput`` rows and each ``scaling`` series present)."""
+    if "throughput" in results:
+        _print("Throughput at 1024 x 1024, 1 sample per pixel, shadows on (interleaved rounds, scene by scene)",
+               results["throughput"], ["scene", "renderer", "variant", "device", "integrator", "equal_work",
+                                       "seconds", "seconds_spread", "shadow_rays", "rays_per_second",
+                                       "first_call_seconds", "compile_seconds", "cold_compile_seconds",
+                                       "reference_speedup", "speedup_over_mitsuba", "speedup_over_mitsuba_spread",
+                                       "max_abs_difference_to_mitsuba", "max_abs_difference_to_reference"])
+    tables = {
+        "resolution": ("Resolution (Fig 1)", ["resolution", "seconds", "rays_per_second", "peak_memory_bytes",
+                                               "array_peak_bytes"]),
+        "spheres": ("Sphere count at constant covered area (validation.many_spheres.sphere_field), shadows on, "
+                    "1024 x 1024; NumPy up to 1,000 spheres, Mitsuba up to 20,000 (SERIES_CAPS)",
+                    ["spheres", "covered_fraction", *_SERIES_COLUMNS]),
+        "lights": (f"Lights (Fig 1's spheres, lights_around, shadows on, {LIGHT_RESOLUTION} x {LIGHT_RESOLUTION})",
+                   ["lights", *_SERIES_COLUMNS[:6], "peak_memory_bytes"]),
+        "settings": ("Numerics and precision (Fig 1, 1024 x 1024)", ["numerics", "precision", "seconds", "time_ratio"]),
+        "render_command": ("raycast render -o OUT (Fig 1), each a fresh process",
+                           ["format", "resolution", "backend", "kernel_cache", "seconds", "compile_seconds", "kernels",
+                            "cache_hits", "peak_memory_bytes"]),
+    }
+    for name, rows in results.get("scaling", {}).items():
+        title, columns = tables[name]
+        _print(title, rows, columns)
 
 
 def _print(title: str, rows: list[dict], columns: list[str]) -> None:
