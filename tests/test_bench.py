@@ -119,12 +119,13 @@ def test_targets_pass_and_fall_short_by_their_rule():
         return {"spheres": count, "lights": count, "variant": variant, "device": device, "seconds": seconds,
                 "speedup_over_mitsuba_direct": over, "peak_memory_bytes": seconds}
 
-    spheres = [point(10, "numpy float64", 1.0, device="numpy"), point(1000, "numpy float64", 3.5, device="numpy"),
-               point(1000, "drjit float32", 0.1), point(100_000, "drjit float32", 0.9),
+    numpy_spheres = [{"spheres": 10, "seconds": 1.0}, {"spheres": 1000, "seconds": 3.5}]
+    spheres = [point(1000, "numpy float64", 30.0, device="numpy"), point(1000, "drjit float32", 0.1), point(100_000, "drjit float32", 0.9),
                point(100_000, "drjit float32", 0.01, device="drjit cuda"), point(20_000, "drjit float32", 0.5, 12.0)]
     lights = [point(2000, "numpy float64", 1.0, device="numpy"), point(2000, "drjit float64", 12.0),
               point(1, "drjit float64", 11.5)]
-    verdicts = {t["name"]: (t["value"], t["status"]) for t in bench.targets(throughput, resolution, spheres, lights)}
+    verdicts = {t["name"]: (t["value"], t["status"]) for t in bench.targets(throughput, resolution, spheres, lights,
+                                                                                     numpy_spheres)}
     expected = {
         "fig1_1024_equal_work_float64_over_llvm_ad_rgb_all_lights": (0.4, "short"),  # median of 0.4, 0.2, 1
         "fig1_1024_equal_work_float32_over_llvm_ad_rgb_all_lights": (0.8, "pass"),  # of 0.8, 0.4, 2
@@ -137,7 +138,7 @@ def test_targets_pass_and_fall_short_by_their_rule():
         "fig1_1024_drjit_float64_time_over_limit": (2.0, "short"),  # of 2, 1, 2
         "fig1_1024_drjit_float32_time_over_limit": (1.0, "pass"),
         "peak_memory_gib_4096": (0.5, "pass"),
-        "time_1000_spheres_over_10": (3.5, "short"),
+        "time_1000_spheres_over_10": (3.5, "short"),  # the NumPy backend's own series
         "drjit_float32_time_100000_spheres_over_1000": (9.0, "pass"),  # the CPU rows, not cuda's
         "drjit_float32_20000_spheres_over_llvm_ad_rgb_direct": (12.0, "pass"),
         "drjit_float64_2000_lights_time_over_numpy": (12.0, "short"),
@@ -274,7 +275,6 @@ def test_throughput_and_target_rows_are_their_schemas():
     rows = bench.throughput(scene, (), bench.RENDERERS[:2], rounds=2)
     assert [tuple(r) for r in rows] == [bench.THROUGHPUT.names()] * 2
     resolution = [{"resolution": 16, "peak_memory_bytes": 1.0}]
-    spheres = [{"spheres": 10, "seconds": 1.0, "variant": "numpy float64", "device": "numpy"},
-               {"spheres": 1000, "seconds": 2.0, "variant": "numpy float64", "device": "numpy"}]
-    targets = bench.targets(rows, resolution, spheres)
+    spheres = [{"spheres": 10, "seconds": 1.0}, {"spheres": 1000, "seconds": 2.0}]
+    targets = bench.targets(rows, resolution, [], [], spheres)
     assert {tuple(t) for t in targets} == {bench.TARGET.names()}

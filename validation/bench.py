@@ -94,6 +94,8 @@ RESOLUTIONS = (256, 512, 1024, 2048, 4096)
 #: The sphere-count series: :func:`validation.many_spheres.sphere_field` (20% of the image covered, two lights),
 #: shadows on, at :data:`THROUGHPUT_RESOLUTION`.
 SPHERE_COUNTS = (10, 100, 1_000, 10_000, 20_000, 100_000)
+#: The NumPy backend's own sphere-count series (shadows off, as since issue 9): 1 to 1000 spheres.
+NUMPY_SPHERE_COUNTS = (1, 10, 100, 1000)
 #: The light-count series: Fig 1's spheres under :func:`lights_around` directional lights, shadows on, 16 x 16.
 LIGHT_COUNTS = (1, 10, 100, 1000, 2000)
 LIGHT_RESOLUTION = 16
@@ -116,8 +118,8 @@ DOCUMENT = Schema("raycast bench --json", (
     Field("throughput", LIST, "one THROUGHPUT row per scene and renderer of RENDERERS that runs here"),
     Field("shadows", FLAG, "whether the throughput scene renders shadows (true: equal work with all_lights)"),
     Field("load_average_after", NUMBER, "the system's 1-minute load when the throughput rounds ended"),
-    Field("scaling", OBJECT, "the reference's series: {resolution, spheres, lights, settings, render_command}, "
-                             "rows of SCALING"),
+    Field("scaling", OBJECT, "the reference's series: {resolution, spheres, numpy_spheres, lights, settings, "
+                             "render_command}, rows of SCALING"),
     Field("targets", LIST, "one TARGET row per target"),
 ))
 #: One renderer at one point of the sphere- or light-count series (:func:`series_points`).
@@ -186,6 +188,9 @@ SCALING = {
     "spheres": Schema("one sphere-count row of raycast bench --json", (
         Field("spheres", NUMBER, "sphere count (validation.many_spheres.sphere_field, shadows on)"),
         Field("covered_fraction", NUMBER, "share of pixels hit"), *_SERIES_POINT)),
+    "numpy_spheres": Schema("one NumPy sphere-count row of raycast bench --json", (
+        Field("spheres", NUMBER, "sphere count (validation.many_spheres.sphere_field, shadows off)"),
+        Field("covered_fraction", NUMBER, "share of pixels hit"), *_RATE)),
     "lights": Schema("one light-count row of raycast bench --json", (
         Field("lights", NUMBER, "light count (lights_around, on Fig 1's spheres, shadows on, 16 x 16)"),
         *_SERIES_POINT,
@@ -748,6 +753,16 @@ def sphere_series(variants=(), counts=SPHERE_COUNTS, rounds: int = SERIES_ROUNDS
     return rows
 
 
+def numpy_sphere_series() -> list[dict]:
+    """The NumPy backend on :data:`NUMPY_SPHERE_COUNTS` small spheres at constant covered area, shadows off, 1024^2."""
+    rows = []
+    for count in NUMPY_SPHERE_COUNTS:
+        scene = sphere_field(count, resolution=THROUGHPUT_RESOLUTION)
+        covered = float((render(scene, outputs=("sphere",), progress=False).sphere >= 0).mean())
+        rows.append({"spheres": count, "covered_fraction": covered, **time_reference(scene)})
+    return rows
+
+
 def lights_around(count: int) -> tuple[Light, ...]:
     """``count`` white directional lights spread evenly on a cone around the camera's back axis."""
     lights = []
@@ -827,7 +842,7 @@ def _series_seconds(rows, key: str, variant: str) -> dict:
     return {row[key]: row["seconds"] for row in rows if row["variant"] == variant and row["device"] != "drjit cuda"}
 
 
-def targets(throughput_rows, resolution_rows, sphere_rows, light_rows=()) -> list[dict]:
+def targets(throughput_rows, resolution_rows, sphere_rows, light_rows=(), numpy_sphere_rows=()) -> list[dict]:
     """The targets (:data:`THROUGHPUT_TARGETS`, the limit, memory, sphere and light counts), each ``pass`` or ``short``.
 
     A throughput target's value is Mitsuba's seconds over the reference's in
@@ -859,7 +874,7 @@ def targets(throughput_rows, resolution_rows, sphere_rows, light_rows=()) -> lis
             target(f"fig1_1024_drjit_{precision}_time_over_limit", ratio(ours_key, limit_key), LIMIT_TARGET, False)
     largest = resolution_rows[-1]
     target(f"peak_memory_gib_{largest['resolution']}", largest["peak_memory_bytes"] / GIB, 1.0, False)
-    numpy_spheres = _series_seconds(sphere_rows, "spheres", "numpy float64")
+    numpy_spheres = {row["spheres"]: row["seconds"] for row in numpy_sphere_rows}
     if {10, 1000} <= set(numpy_spheres):
         target("time_1000_spheres_over_10", numpy_spheres[1000] / numpy_spheres[10], 3.0, False)
     drjit_spheres = _series_seconds(sphere_rows, "spheres", "drjit float32")
@@ -898,6 +913,7 @@ def main(args) -> int:
     stages = [("throughput", lambda: [row for name in SCENES
                                       for row in throughput(throughput_scene(name), runs_here, name=name)]),
               ("resolution", lambda: resolution_series(path, scene)), ("spheres", lambda: sphere_series(runs_here)),
+              ("numpy_spheres", numpy_sphere_series),
               ("lights", lambda: light_series(scene, runs_here)), ("settings", lambda: settings_series(scene)),
               ("render_command", lambda: command_series(path, runs_here))]
     measured = {}
@@ -909,7 +925,8 @@ def main(args) -> int:
     results["scaling"] = {name: [SCALING[name].check(row) for row in rows] for name, rows in measured.items()}
     print_results(results)
     results["targets"] = targets(results["throughput"], results["scaling"]["resolution"],
-                                 results["scaling"]["spheres"], results["scaling"]["lights"]) \
+                                 results["scaling"]["spheres"], results["scaling"]["lights"],
+                                 results["scaling"]["numpy_spheres"]) \
         + command_targets(results["scaling"]["render_command"])
     _print("Targets", results["targets"], ["name", "value", "comparison", "target", "status"])
     if json_path is not None:
@@ -937,6 +954,8 @@ def print_results(results: dict) -> None:
         "spheres": ("Sphere count at constant covered area (validation.many_spheres.sphere_field), shadows on, "
                     "1024 x 1024; NumPy up to 1,000 spheres, Mitsuba up to 20,000 (SERIES_CAPS)",
                     ["spheres", "covered_fraction", *_SERIES_COLUMNS]),
+        "numpy_spheres": ("Sphere count, the NumPy backend, shadows off (1024 x 1024)",
+                          ["spheres", "covered_fraction", "seconds", "rays_per_second"]),
         "lights": (f"Lights (Fig 1's spheres, lights_around, shadows on, {LIGHT_RESOLUTION} x {LIGHT_RESOLUTION})",
                    ["lights", *_SERIES_COLUMNS[:6], "peak_memory_bytes"]),
         "settings": ("Numerics and precision (Fig 1, 1024 x 1024)", ["numerics", "precision", "seconds", "time_ratio"]),
