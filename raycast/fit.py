@@ -6,7 +6,7 @@
 The loss is the mean squared difference between the render and the target
 over every pixel and channel (for a PNG target, the render clipped to
 ``[0, 1]`` as a PNG stores it); its gradient comes from
-:func:`reference.drjit_render.gradient`, the steps from Dr.Jit's Adam
+:func:`reference.gradient`, the steps from Dr.Jit's Adam
 (``drjit.opt.Adam``) with the learning rate of :func:`schedule`: from
 ``--lr`` (default :data:`LEARNING_RATE`) at the first step, decaying
 geometrically to a hundredth of it at the last. After each step the fields
@@ -222,7 +222,7 @@ def fit(scene: Scene, target: np.ndarray, fields, *, steps: int = STEPS, learnin
     target : ndarray, shape (N, M, 3)
         In output orientation, the scene's resolution.
     fields : sequence of str
-        Dotted fields, as :func:`reference.drjit_render.gradient` takes them,
+        Dotted fields, as :func:`reference.gradient` takes them,
         or one component of one (``spheres[0].center[0]``).
     steps : int
         Adam steps.
@@ -239,7 +239,9 @@ def fit(scene: Scene, target: np.ndarray, fields, *, steps: int = STEPS, learnin
         A field is unknown or not differentiable, the target's size is not the
         scene's, or a free field does not affect the image at the start.
     """
-    from reference.drjit_render import field_value, gradient, types  # first: it chooses the libLLVM Dr.Jit loads
+    from reference import gradient
+    from reference.drjit_backend.device import types  # first: it chooses the libLLVM Dr.Jit loads
+    from reference.drjit_backend.gradients import field_value
 
     import drjit as dr
     from drjit.opt import Adam
