@@ -65,7 +65,8 @@ class Parameters:
             value = field_value(scene, field)
             width = 3 if isinstance(value, tuple) else 1
             values = value if width == 3 else (value,)
-            variable = [T.Float(dtype_value) for dtype_value in np.asarray(values, scene.render.precision)]
+            # opaque: the kernel is the same whatever the values (a literal would be compiled into it)
+            variable = [dr.opaque(T.Float, v) for v in np.asarray(values, scene.render.precision)]
             for v in variable:
                 dr.enable_grad(v)
             self.variables[field.strip()] = variable
@@ -75,13 +76,17 @@ class Parameters:
 
     def attach(self, moved: CameraSpaceScene, spheres: Spheres, T: Types) -> dict:
         rotation, position = camera_rays.camera_from_world(self.scene.camera)
+        dtype = np.dtype(moved.render.precision)
+        # opaque: one kernel whatever the camera
+        rotation = [[dr.opaque(T.Float, dtype.type(rotation[i, j])) for j in range(3)] for i in range(3)]
+        position = [dr.opaque(T.Float, dtype.type(position[j])) for j in range(3)]
 
         def point(p):
-            return [sum(float(rotation[i, j]) * (p[j] - float(position[j])) for j in range(3)) for i in range(3)]
+            return [sum(rotation[i][j] * (p[j] - position[j]) for j in range(3)) for i in range(3)]
 
         def direction(d):
             length = dr.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
-            return [sum(float(rotation[i, j]) * d[j] / length for j in range(3)) for i in range(3)]
+            return [sum(rotation[i][j] * d[j] / length for j in range(3)) for i in range(3)]
 
         def grad_only(expression):
             return expression - dr.detach(expression)
@@ -113,8 +118,8 @@ class Parameters:
             color = self._get(f"lights[{index}].color", None)
             intensity = self._get(f"lights[{index}].intensity", None)
             if color is not None or intensity is not None:
-                color = color or [T.Float(v) for v in original.color]
-                intensity = (intensity or [T.Float(original.intensity)])[0]
+                color = color or [dr.opaque(T.Float, dtype.type(v)) for v in original.color]
+                intensity = (intensity or [dr.opaque(T.Float, dtype.type(original.intensity))])[0]
                 out[f"lights[{index}].rgb"] = tuple(dr.opaque(T.Float, v) + grad_only(c * intensity)
                                                     for v, c in zip(np.asarray(light.rgb, dtype), color))
             for name, transform, value in (("direction", direction, light.direction), ("position", point, light.position)):

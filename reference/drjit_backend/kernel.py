@@ -35,7 +35,15 @@ from ..numerics import numerics_for
 from ..scene import CameraSpaceScene
 from .device import Types
 from .ops import DRJIT
-from .scene_arrays import TILE, LightValues, Spheres, light_values, tile_grid
+from .scene_arrays import TILE, Grid, LightTable, Spheres, light_table, light_values, tile_grid
+
+#: Up to this many spheres the kernel tests every sphere, unrolled (no culling lists, no symbolic loops: on few
+#: spheres their bookkeeping costs more than the tests it saves); above it, the culling lists in symbolic loops.
+#: The crossover measured by ``scripts/crossover.py`` (``sphere_field`` scenes, shadows on, 2-core CPU).
+UNROLLED_SPHERES = 8
+#: From this many lights on, the lights are a symbolic loop over arrays (the kernel's size no longer grows with
+#: their count); below it, unrolled. Gradients always unroll them.
+LIGHT_LOOP = 8
 
 
 def _gather(T, array, index, active=True):
@@ -70,13 +78,57 @@ def trace(scene: CameraSpaceScene, T: Types, samples: int, params=None):
     col = (pixel % m) * s + sub % s
     sx, sy = dr.gather(T.Float, x_slopes, k), dr.gather(T.Float, y_slopes, col)
 
+    centre = [dr.detach(c) for c in spheres.center]
+    radius = dr.detach(spheres.radius)
+    if spheres.count <= UNROLLED_SPHERES:
+        z, ids = _nearest_unrolled(T, formulas, sx, sy, centre, radius, spheres.count)
+    else:
+        z, ids = _nearest_culled(T, formulas, scene, s, k, col, sx, sy, centre, radius)
+    hit = ids != 0xFFFFFFFF
+    which = dr.select(hit, ids, 0)
+    center = tuple(_gather(T, c, which) for c in spheres.center)
+    r = _gather(T, spheres.radius, which)
+    if params is not None:  # the hit's z again, outside the loop, so that it carries the gradient of the centre and radius
+        z = dr.select(hit, formulas.hit(sx, sy, *center, r), math.inf)
+
+    # "the point of intersection ... P(z) = [z(x/f), z(y/f), z]. We can compute the surface normal"
+    p, normal = formulas.surface(sx, sy, dr.select(hit, z, 0), center, r)
+
+    total = [_gather(T, a, which) for a in spheres.ambient]
+    lambert = [_gather(T, a, which) for a in spheres.lambert]
+    specular = [_gather(T, a, which) for a in spheres.specular]
+    if scene.lights and (spheres.use_lambert or spheres.use_specular):
+        k_exp = grads.get("camera.specular_exponent", _exponent(T, dtype.type(scene.camera.specular_exponent)))
+        w_camera = formulas.toward_camera(p) if spheres.use_specular else None  # only where a specular term needs it
+
+        def add(total, rgb, w_light, distance, grid, base=0, disc_base=0):  # one light's term, as the report sums it
+            w_light = tuple(formulas.saturate(c) for c in w_light)
+            lam = shading.lambertian(normal, w_light, ops=DRJIT) if spheres.use_lambert else None
+            spec = (formulas.specular(w_camera, shading.reflect(normal, w_light), k_exp)
+                    if spheres.use_specular else None)
+            lit = (_lit(T, p, normal, w_light, distance, hit, which, spheres, grid, base, disc_base)
+                   if scene.render.shadows else None)
+            return tuple(formulas.saturate(c) for c in shading.add_light(total, rgb, lambert, specular, lam, spec, lit))
+
+        if params is None and len(scene.lights) >= LIGHT_LOOP:
+            total = _light_loop(T, tuple(total), p, light_table(scene, T, dtype), add)
+        else:
+            for light in light_values(scene, T, dtype, grads):
+                w_light, distance = lights.toward_light(light.direction, light.position, p, ops=DRJIT)
+                total = add(total, light.rgb, w_light, distance, light.grid)
+    radiance = tuple(dr.select(hit, c, 0) for c in shading.shaded(_albedo(T, normal, which, spheres), total))
+    normal = tuple(dr.select(hit, c, 0) for c in normal)
+    return radiance, z, dr.select(hit, T.UInt(ids), 0xFFFFFFFF), normal
+
+
+def _nearest_culled(T, formulas, scene, s, k, col, sx, sy, centre, radius):
+    """The nearest hit by the culling lists: a symbolic loop over the sample's tile's spheres, each tested
+    only inside its footprint box. ``(z, ids)``, ``inf`` and ``0xFFFFFFFF`` where nothing is hit."""
     # "we simply iterate through every object in our universe ... render only point with the closest
-    # non-negative Z": a symbolic loop over the tile's spheres, each tested only inside its footprint box.
+    # non-negative Z"
     start, listed, tiles, (k0, k1, l0, l1) = tile_grid(scene, s, T)
     tile = (k // TILE) * tiles + col // TILE
     first, end = dr.gather(T.UInt, start, tile), dr.gather(T.UInt, start, tile + 1)
-    centre = [dr.detach(c) for c in spheres.center]
-    radius = dr.detach(spheres.radius)
 
     def inside(slot):  # whether the listed sphere's footprint box holds the sample
         listed_here = slot < end
@@ -95,38 +147,23 @@ def trace(scene: CameraSpaceScene, T: Types, samples: int, params=None):
         closer = candidate < z
         return dr.select(closer, candidate, z), dr.select(closer, T.UInt(j), ids), next_inside(slot + 1)
 
-    z, ids, _ = dr.while_loop((dr.full(T.Float, math.inf, dr.width(index)), dr.full(T.UInt, 0xFFFFFFFF, dr.width(index)),
+    z, ids, _ = dr.while_loop((dr.full(T.Float, math.inf, dr.width(sx)), dr.full(T.UInt, 0xFFFFFFFF, dr.width(sx)),
                                next_inside(T.UInt(first))), lambda z, ids, slot: slot < end, nearest,
                               label="nearest sphere")
-    hit = ids != 0xFFFFFFFF
-    which = dr.select(hit, ids, 0)
-    center = tuple(_gather(T, c, which) for c in spheres.center)
-    r = _gather(T, spheres.radius, which)
-    if params is not None:  # the hit's z again, outside the loop, so that it carries the gradient of the centre and radius
-        z = dr.select(hit, formulas.hit(sx, sy, *center, r), math.inf)
+    return z, ids
 
-    # "the point of intersection ... P(z) = [z(x/f), z(y/f), z]. We can compute the surface normal"
-    p, normal = formulas.surface(sx, sy, dr.select(hit, z, 0), center, r)
 
-    total = [_gather(T, a, which) for a in spheres.ambient]
-    lambert = [_gather(T, a, which) for a in spheres.lambert]
-    specular = [_gather(T, a, which) for a in spheres.specular]
-    values = light_values(scene, T, dtype, grads)
-    if values and (spheres.use_lambert or spheres.use_specular):
-        k_exp = grads.get("camera.specular_exponent", _exponent(T, dtype.type(scene.camera.specular_exponent)))
-        w_camera = formulas.toward_camera(p) if spheres.use_specular else None  # only where a specular term needs it
-        for light in values:
-            w_light, distance = lights.toward_light(light.direction, light.position, p, ops=DRJIT)
-            w_light = tuple(formulas.saturate(c) for c in w_light)
-            lam = shading.lambertian(normal, w_light, ops=DRJIT) if spheres.use_lambert else None
-            spec = (formulas.specular(w_camera, shading.reflect(normal, w_light), k_exp)
-                    if spheres.use_specular else None)
-            lit = _lit(T, p, normal, w_light, distance, hit, which, spheres, light) if scene.render.shadows else None
-            total = shading.add_light(total, light.rgb, lambert, specular, lam, spec, lit)
-            total = tuple(formulas.saturate(c) for c in total)
-    radiance = tuple(dr.select(hit, c, 0) for c in shading.shaded(_albedo(T, normal, which, spheres), total))
-    normal = tuple(dr.select(hit, c, 0) for c in normal)
-    return radiance, z, dr.select(hit, T.UInt(ids), 0xFFFFFFFF), normal
+def _nearest_unrolled(T, formulas, sx, sy, centre, radius, count: int):
+    """The nearest hit testing every sphere, unrolled: "we simply iterate through every object in our
+    universe ... render only point with the closest non-negative Z"; the first of equal roots wins, as in the loop."""
+    z = dr.full(T.Float, math.inf, dr.width(sx))
+    ids = dr.full(T.UInt, 0xFFFFFFFF, dr.width(sx))
+    for j in range(count):
+        at = T.UInt(j)
+        candidate = formulas.hit(sx, sy, *(dr.gather(T.Float, c, at) for c in centre), dr.gather(T.Float, radius, at))
+        closer = candidate < z
+        z, ids = dr.select(closer, candidate, z), dr.select(closer, at, ids)
+    return z, ids
 
 
 def _exponent(T, k):
@@ -138,41 +175,87 @@ def _exponent(T, k):
     return dr.opaque(T.Float, k)
 
 
-def _lit(T, p, normal, w_light, distance, hit, which, spheres: Spheres, light: LightValues):
+def _light_loop(T, total, p, table: LightTable, add):
+    """The sum over lights as a symbolic loop over :class:`LightTable`'s arrays: the kernel's size does not
+    grow with the light count (nor its values enter it: the count is opaque). ``add(total, rgb, w_light,
+    distance, grid, base, disc_base)`` is one light's term, as in the unrolled sum."""
+    grid = table.grid
+
+    def body(light, *total):
+        def at(array):
+            return dr.gather(type(array), array, light)
+
+        rgb, vector = tuple(at(c) for c in table.rgb), tuple(at(c) for c in table.vector)
+        if table.kinds == {"directional"}:
+            w_light, distance = lights.toward_light(vector, None, p, ops=DRJIT)
+        elif table.kinds == {"point"}:
+            w_light, distance = lights.toward_light(None, vector, p, ops=DRJIT)
+        else:  # both kinds: each light's own
+            point = at(table.point)
+            w_dir, _ = lights.toward_light(vector, None, p, ops=DRJIT)
+            w_point, distance = lights.toward_light(None, vector, p, ops=DRJIT)
+            w_light = tuple(dr.select(point, a, b) for a, b in zip(w_point, w_dir))
+            distance = dr.select(point, distance, math.inf)
+        view = Grid(grid.start, grid.index, at(grid.u0), at(grid.v0), at(grid.inverse), at(grid.cells),
+                    tuple(tuple(at(a) for a in row) for row in grid.axes), grid.discs)
+        return (light + 1, *add(total, rgb, w_light, distance, view, at(table.base), at(table.disc_base)))
+
+    count = dr.opaque(T.UInt, table.count)
+    state = dr.while_loop((dr.zeros(T.UInt, dr.width(p[2])), *total), lambda light, *_: light < count, body,
+                          label="lights")
+    return tuple(state[1:])
+
+
+def _lit(T, p, normal, w_light, distance, hit, which, spheres: Spheres, grid: Grid, base=0, disc_base=0):
     """``shadows = true``: 1 where the light counts at ``P`` (``n.l > 0``, no other sphere on the segment), else 0.
 
-    As :func:`reference.numpy_backend.shadows.lit`; the spheres tested are those of the
-    light's grid cell (:func:`reference.drjit_backend.scene_arrays.shadow_grid`), in a symbolic loop that stops
-    at the first blocker. Of those, a directional light's segment from ``P``
-    is tested only against the spheres whose disc seen along the light, widened
-    as in :func:`reference.culling.blockers`, holds ``P`` and whose far side lies
+    As :func:`reference.numpy_backend.shadows.lit`. Up to
+    :data:`UNROLLED_SPHERES` spheres, every other sphere is tested, unrolled.
+    Above, the spheres tested are those of the light's grid cell
+    (:func:`reference.drjit_backend.scene_arrays.shadow_grid`; in the loop over
+    lights, light ``l``'s cells from ``base`` and its discs from
+    ``disc_base`` of :class:`~reference.drjit_backend.scene_arrays.LightTable`'s),
+    in a symbolic loop that stops at the first blocker. Of those, a
+    directional light's segment from ``P`` is tested only against the spheres
+    whose disc seen along the light, widened as in
+    :func:`reference.culling.blockers`, holds ``P`` and whose far side lies
     beyond ``P`` along the light: that bound, per point where NumPy's is per
     set of points, is as conservative, so the verdicts are those of testing
-    every sphere. A point's own sphere is never its blocker (:func:`reference.equations.shadow.may_shadow`).
+    every sphere. A point's own sphere is never its blocker
+    (:func:`reference.equations.shadow.may_shadow`).
     """
     p, normal, w_light = ([dr.detach(c) for c in v] for v in (p, normal, w_light))
     distance = distance if isinstance(distance, float) else dr.detach(distance)
     lit = hit & (dot(normal, w_light) > 0)
-    grid = light.grid
+    centre = [dr.detach(c) for c in spheres.center]
+    radius = dr.detach(spheres.radius)
+    if spheres.count <= UNROLLED_SPHERES:
+        blocked = dr.zeros(T.Bool, dr.width(which))
+        for j in range(spheres.count):
+            at = T.UInt(j)
+            meets = shadow.segment_blocked(p, w_light, distance, [dr.gather(T.Float, c, at) for c in centre],
+                                           dr.gather(T.Float, radius, at), ops=DRJIT)
+            blocked |= shadow.may_shadow(at, which) & meets
+        return dr.select(lit & ~blocked, T.Float(1), T.Float(0))
     if grid.axes is None:
         cell = dr.zeros(T.UInt, dr.width(which))
     else:
+        # the frame, origin and cell size are opaque values (one kernel whatever the geometry); the cell count
+        # follows from the sphere count (the kernel's shape)
         u, v, w = (p[0] * axis[0] + p[1] * axis[1] + p[2] * axis[2] for axis in grid.axes)
-        # times 1/size, not over size: a rounding apart from the cells' own binning, far inside the discs' margin
-        inverse = min(1 / grid.size, 1e300)
-        iu = T.UInt(dr.clip(dr.floor((u - grid.u0) * inverse), 0, grid.cells - 1))
-        iv = T.UInt(dr.clip(dr.floor((v - grid.v0) * inverse), 0, grid.cells - 1))
+        last = T.Float(grid.cells - 1)
+        iu = T.UInt(dr.clip(dr.floor((u - grid.u0) * grid.inverse), 0, last))
+        iv = T.UInt(dr.clip(dr.floor((v - grid.v0) * grid.inverse), 0, last))
         cell = iu * grid.cells + iv
+    cell = base + cell
     first, end = dr.gather(T.UInt, grid.start, cell), dr.gather(T.UInt, grid.start, cell + 1)
-    centre = [dr.detach(c) for c in spheres.center]
-    radius = dr.detach(spheres.radius)
 
     def may_block(slot):
         listed = slot < end
         j = dr.gather(T.UInt, grid.index, slot, listed)
         candidate = listed & shadow.may_shadow(j, which)
         if grid.discs is not None:
-            cu, cv, cw, reach = (dr.gather(T.Float, a, j, listed) for a in grid.discs)
+            cu, cv, cw, reach = (dr.gather(T.Float, a, disc_base + j, listed) for a in grid.discs)
             du, dv = u - cu, v - cv
             candidate &= (du * du + dv * dv <= reach * reach) & (cw + reach >= w)
         return candidate

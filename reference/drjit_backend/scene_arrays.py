@@ -33,25 +33,35 @@ class LightValues:
 class Grid:
     """Candidate lists of a 2-D grid of cells (CSR): cell ``c`` holds ``index[start[c]:start[c + 1]]``.
 
-    A point ``(u, v)`` is in cell ``(floor((u - u0)/size), floor((v - v0)/size))``,
-    clamped to the ``cells x cells`` grid (``size = inf``: one cell). For a
-    directional light, ``discs`` holds per sphere ``(u, v, w, reach)``: its
-    centre in the light's frame (:func:`reference.culling.light_frame`) and
-    its radius widened by the margin of :func:`reference.culling.blockers`.
+    A point ``(u, v)`` is in cell ``(floor((u - u0) inverse), floor((v - v0) inverse))``,
+    ``inverse = 1/size`` (times, not over: a rounding apart from the cells' own
+    binning, far inside the discs' margin), clamped to the ``cells x cells``
+    grid (``size = inf``: one cell). For a directional light, ``axes`` holds
+    the rows ``e1, e2, w`` of the light's frame
+    (:func:`reference.culling.light_frame`) and ``discs`` per sphere ``(u, v,
+    w, reach)``: its centre in that frame and its radius widened by the margin
+    of :func:`reference.culling.blockers`. ``u0``, ``v0``, ``inverse`` and
+    ``axes`` are opaque Dr.Jit values: the kernel is the same whatever the
+    geometry; ``cells`` follows from the sphere count alone (the kernel's shape).
     """
 
     start: object
     index: object
-    u0: float
-    v0: float
-    size: float
+    u0: object
+    v0: object
+    inverse: object
     cells: int
-    axes: np.ndarray | None = None  # rows e1, e2, w of the light's frame, for a light's grid
+    axes: tuple | None = None
     discs: tuple | None = None
 
 
 def _csr(lo_u, hi_u, lo_v, hi_v, cells: int, T: Types) -> tuple:
     """Per cell the items whose inclusive cell box ``[lo_u, hi_u] x [lo_v, hi_v]`` covers it, in item order."""
+    return tuple(T.UInt(a.astype(np.uint32)) for a in _csr_arrays(lo_u, hi_u, lo_v, hi_v, cells))
+
+
+def _csr_arrays(lo_u, hi_u, lo_v, hi_v, cells: int) -> tuple:
+    """:func:`_csr` as NumPy arrays: ``start`` (``cells^2 + 1``) and ``index`` (with a spare 0 at the end)."""
     lo_u, hi_u, lo_v, hi_v = (np.asarray(v, np.int64).reshape(-1) for v in (lo_u, hi_u, lo_v, hi_v))
     rows, cols = np.maximum(hi_u - lo_u + 1, 0), np.maximum(hi_v - lo_v + 1, 0)
     counts = np.where((rows > 0) & (cols > 0), rows * cols, 0)
@@ -61,8 +71,7 @@ def _csr(lo_u, hi_u, lo_v, hi_v, cells: int, T: Types) -> tuple:
     cell_ids = (lo_u[items] + within // cols_of) * cells + lo_v[items] + within % cols_of
     order = np.argsort(cell_ids, kind="stable")  # items stay in listed order within a cell
     start = np.searchsorted(cell_ids[order], np.arange(cells * cells + 1))
-    index = items[order]
-    return T.UInt(start.astype(np.uint32)), T.UInt(np.append(index, 0).astype(np.uint32))
+    return start, np.append(items[order], 0)
 
 
 def tile_grid(scene: CameraSpaceScene, samples: int, T: Types) -> tuple:
@@ -79,21 +88,15 @@ def tile_grid(scene: CameraSpaceScene, samples: int, T: Types) -> tuple:
     return start, index, tiles, box_arrays
 
 
-def shadow_grid(scene: CameraSpaceScene, light, T: Types) -> Grid:
-    """The spheres that can block a segment toward ``light``, binned by where the segment starts.
-
-    Directional: a segment from ``P`` along ``w`` can only meet a sphere whose
-    disc, projected along ``w``, holds ``P``'s projection; the discs (widened
-    by a margin far above rounding, as :func:`reference.culling.blockers`) are
-    binned into a grid of the plane across ``w``. A point light: one cell of
-    every sphere.
-    """
+def _grid_arrays(scene: CameraSpaceScene, light) -> dict:
+    """:func:`shadow_grid`'s lists and frame as NumPy values (``axes``/``discs`` ``None`` for one cell of every sphere)."""
     count = len(scene.spheres)
     centre = np.array([s.center for s in scene.spheres], np.float64).reshape(-1, 3)
     radius = np.array([s.radius for s in scene.spheres], np.float64)
+    zeros = np.zeros(count, np.int64)
     if light.direction is None or count == 0 or not np.isfinite(centre).all():
-        start, index = _csr([0] * count, [0] * count, [0] * count, [0] * count, 1, T)
-        return Grid(start, index, 0.0, 0.0, math.inf, 1)
+        return {"csr": _csr_arrays(zeros, zeros, zeros, zeros, 1), "u0": 0.0, "v0": 0.0, "inverse": 0.0, "cells": 1,
+                "axes": None, "discs": None}
     axes = light_frame(light.direction)
     uvw = centre @ axes.T
     uv = uvw[:, :2]
@@ -104,9 +107,93 @@ def shadow_grid(scene: CameraSpaceScene, light, T: Types) -> Grid:
     size = max((hi - lo.min(axis=0)).max() / cells, 1e-300)
     first = np.clip(np.floor((lo - (u0, v0)) / size), 0, cells - 1).astype(np.int64)
     last = np.clip(np.floor((hi - (u0, v0)) / size), 0, cells - 1).astype(np.int64)
-    start, index = _csr(first[:, 0], last[:, 0], first[:, 1], last[:, 1], cells, T)
-    discs = tuple(T.Float(np.append(a, 0).astype(np.dtype(scene.render.precision))) for a in (*uvw.T, reach))
-    return Grid(start, index, float(u0), float(v0), float(size), cells, axes, discs)
+    return {"csr": _csr_arrays(first[:, 0], last[:, 0], first[:, 1], last[:, 1], cells), "u0": float(u0),
+            "v0": float(v0), "inverse": min(1 / size, 1e300), "cells": cells, "axes": axes,
+            "discs": np.stack([*uvw.T, reach])}
+
+
+def _opaque(T: Types, dtype, value):
+    """``value`` as an opaque scalar of the precision (its largest finite value where it is beyond it)."""
+    return dr.opaque(T.Float, dtype.type(max(min(value, np.finfo(dtype).max), -np.finfo(dtype).max)))
+
+
+def shadow_grid(scene: CameraSpaceScene, light, T: Types) -> Grid:
+    """The spheres that can block a segment toward ``light``, binned by where the segment starts.
+
+    Directional: a segment from ``P`` along ``w`` can only meet a sphere whose
+    disc, projected along ``w``, holds ``P``'s projection; the discs (widened
+    by a margin far above rounding, as :func:`reference.culling.blockers`) are
+    binned into a grid of the plane across ``w``. A point light: one cell of
+    every sphere.
+    """
+    dtype = np.dtype(scene.render.precision)
+    arrays = _grid_arrays(scene, light)
+    start, index = (T.UInt(a.astype(np.uint32)) for a in arrays["csr"])
+    if arrays["axes"] is None:
+        return Grid(start, index, 0.0, 0.0, 0.0, 1)
+    discs = tuple(T.Float(np.append(a, 0).astype(dtype)) for a in arrays["discs"])
+    return Grid(start, index, *(_opaque(T, dtype, arrays[key]) for key in ("u0", "v0", "inverse")), arrays["cells"],
+                tuple(tuple(_opaque(T, dtype, a) for a in row) for row in arrays["axes"]), discs)
+
+
+@dataclass(frozen=True)
+class LightTable:
+    """Every camera-space light as arrays, one entry per light, for the kernel's symbolic loop over lights.
+
+    ``rgb`` (3 arrays, ``L_c``), ``vector`` (3: the direction, or the
+    position), ``point`` (whether the light is a point); and the shadow grids
+    of all lights as one :class:`Grid` each row of which is a light's:
+    ``start`` holds every light's cell starts one after the other, each
+    offset into the shared ``index``, and ``base[l]`` is light ``l``'s first
+    cell; ``cells``, ``u0``, ``v0``, ``inverse`` and the frame ``axes`` (3 x 3
+    arrays) are per light, and ``discs`` holds ``count + 1`` entries per
+    light from ``disc_base[l]``. A point light's grid is one cell of every
+    sphere with a frame of zeros and discs of infinite reach, so the same
+    code bins and filters every light (its cell is 0, every sphere a candidate).
+    """
+
+    count: int
+    rgb: tuple
+    vector: tuple
+    point: object
+    kinds: frozenset
+    base: object
+    disc_base: object
+    grid: Grid
+
+
+def light_table(scene: CameraSpaceScene, T: Types, dtype) -> LightTable:
+    """:class:`LightTable` of ``scene``'s lights (its values, not differentiable)."""
+    lights = scene.lights
+    spheres = len(scene.spheres)
+    grids = [_grid_arrays(scene, light) for light in lights]
+    cells = np.array([g["cells"] ** 2 for g in grids], np.int64)
+    base = np.cumsum(cells) - cells
+    index_offset = np.cumsum([g["csr"][1].size - 1 for g in grids]) - np.array([g["csr"][1].size - 1 for g in grids])
+    start = np.concatenate([g["csr"][0][:-1] + off for g, off in zip(grids, index_offset)]
+                           + [np.array([sum(g["csr"][1].size - 1 for g in grids)])])
+    index = np.concatenate([g["csr"][1][:-1] for g in grids] + [np.zeros(1, np.int64)])
+    empty = np.stack([np.zeros(spheres), np.zeros(spheres), np.zeros(spheres), np.full(spheres, np.inf)])
+    discs = np.concatenate([np.concatenate([g["discs"] if g["discs"] is not None else empty,
+                                            np.zeros((4, 1))], axis=1) for g in grids], axis=1)
+    axes = np.stack([g["axes"] if g["axes"] is not None else np.zeros((3, 3)) for g in grids])
+
+    def column(values, kind=None):
+        values = np.asarray(values)
+        return (kind or T.Float)(values.astype(np.uint32 if kind is T.UInt else dtype))
+
+    vector = np.array([light.direction if light.direction is not None else light.position for light in lights])
+    grid = Grid(T.UInt(start.astype(np.uint32)), T.UInt(index.astype(np.uint32)),
+                column([g["u0"] for g in grids]), column([g["v0"] for g in grids]),
+                column(np.minimum([g["inverse"] for g in grids], np.finfo(dtype).max)),
+                column([g["cells"] for g in grids], T.UInt),
+                tuple(tuple(column(axes[:, i, j]) for j in range(3)) for i in range(3)),
+                tuple(column(row) for row in discs))
+    return LightTable(len(lights), tuple(column(np.array([light.rgb for light in lights])[:, c]) for c in range(3)),
+                      tuple(column(vector[:, i]) for i in range(3)),
+                      T.Bool(np.array([light.direction is None for light in lights])),
+                      frozenset("point" if light.direction is None else "directional" for light in lights),
+                      column(base, T.UInt), column(np.arange(len(lights)) * (spheres + 1), T.UInt), grid)
 
 
 class Spheres:
@@ -119,18 +206,15 @@ class Spheres:
         def column(values):
             return T.Float(np.append(np.asarray(values, dtype), 0).astype(dtype))
 
-        def shared(values):  # one value for every sphere: an opaque scalar, read without a gather (:func:`reference.drjit_backend.kernel._gather`)
-            values = np.asarray(values, dtype)
-            return dr.opaque(T.Float, values[0]) if values.size and (values == values[0]).all() else column(values)
 
         self.count = arrays.count
         self.center = [column(arrays.center[:, i]) for i in range(3)]
         self.radius = column(arrays.radius)
         for name in ("ambient", "lambert", "specular"):
-            setattr(self, name, [shared(getattr(arrays, name)[:, c]) for c in range(3)])
+            setattr(self, name, [column(getattr(arrays, name)[:, c]) for c in range(3)])
         self.use_lambert = bool(arrays.lambert.any())
         self.use_specular = bool(arrays.specular.any())
-        self.uniform_albedo = [shared(arrays.uniform_albedo[:, c]) for c in range(3)]
+        self.uniform_albedo = [column(arrays.uniform_albedo[:, c]) for c in range(3)]
         self.pattern = [self._bands([entries[c] for entries in arrays.albedo], T, column) for c in range(3)]
 
     @staticmethod

@@ -1,0 +1,103 @@
+"""One kernel per scene shape: a change of a scene's values does not compile a new Dr.Jit kernel.
+
+A count of kernels, not a timing: the JIT kernels a render launches over
+the image's samples (``dr.kernel_history()``, those of at least N M
+entries), by their hash, which is that of their code. A value that entered
+such a kernel as a literal would change its code, and so its hash, and make
+Dr.Jit compile it (or find it in its on-disk cache, which would hide the
+compile from a count of cache misses). The small kernels that evaluate a
+gradient's sphere arrays (a few entries) are left out: their code is the
+same, but the order of their inputs follows Dr.Jit's variable numbering,
+which the garbage collector's timing can change from call to call.
+"""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+import reference
+from tests.conftest import make_scene
+
+dr = pytest.importorskip("drjit")
+
+
+
+def launched(call, warm_up: bool = False) -> set:
+    """The hashes of the JIT kernels ``call()`` launched; with ``warm_up``, of its second call (the first may
+    also run work an earlier test left pending, in kernels of their own)."""
+    if warm_up:
+        call()
+    dr.sync_thread()
+    was = dr.flag(dr.JitFlag.KernelHistory)
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    dr.kernel_history()
+    try:
+        call()
+        dr.sync_thread()
+        history = dr.kernel_history()
+    finally:
+        dr.set_flag(dr.JitFlag.KernelHistory, was)
+    return {k["hash"] for k in history if k["type"] == dr.KernelType.JIT and k["size"] >= SAMPLES}
+
+
+#: The test scene's samples (24 x 20, one per pixel).
+SAMPLES = 24 * 20
+
+
+def scene_with(shadows=True, **changes):
+    spheres = [{"center": [-0.4, -0.3, 5.0], "radius": 0.9, "albedo": [0.9, 0.3, 0.2], "specular": 0.4},
+               {"center": [0.6, 0.4, 5.5], "radius": 0.8, "albedo": [0.2, 0.7, 0.8], "specular": 0.2},
+               {"center": [0.1, -1.4, 6.5], "radius": 0.7}]
+    lights = [{"direction": [1.0, 1.0, -1.0]}, {"position": [-3.0, 2.0, 0.0], "color": [1.0, 0.9, 0.8]}]
+    for key, value in changes.items():
+        index, field = key.split("_", 1)
+        spheres[int(index)][field] = value
+    return make_scene(spheres, lights, camera={"resolution": [24, 20]},
+                      render={"shadows": shadows, "backend": "drjit"})
+
+
+#: Five geometry values each (sphere 0's centre and radius, sphere 2's centre), shadows on.
+SWEEP = [{"0_center": [-0.4 + 0.05 * k, -0.3, 5.0 - 0.1 * k], "0_radius": 0.9 - 0.03 * k,
+          "2_center": [0.1, -1.4 + 0.1 * k, 6.5]} for k in range(5)]
+
+
+@pytest.mark.parametrize("shadows", [True, False])
+def test_a_geometry_sweep_renders_with_no_new_kernel(shadows):
+    first = launched(lambda: reference.render(scene_with(shadows, **SWEEP[0])), True)  # the shape's kernels
+    images = []
+    new = [launched(lambda: images.append(reference.render(scene_with(shadows, **values)).image)) - first
+           for values in SWEEP[1:]]
+    assert first and [len(n) for n in new] == [0] * 4
+    assert all(np.abs(a - b).max() > 1e-3 for a, b in zip(images, images[1:]))  # the values did change the image
+    numpy = reference.render(replace(scene_with(shadows, **SWEEP[-1]), render=replace(
+        scene_with(shadows).render, backend="numpy"))).image
+    assert np.abs(images[-1] - numpy).max() < 1e-12  # and it is the right image
+
+
+def test_a_geometry_sweep_takes_gradients_with_no_new_kernel():
+    fields = ["spheres[0].center", "spheres[0].radius", "lights[0].color"]
+
+    def loss(image):
+        return dr.sum(image, axis=None).array
+
+    first = launched(lambda: reference.gradient(scene_with(True, **SWEEP[0]), loss, fields), True)
+    grads = []
+    new = [launched(lambda: grads.append(reference.gradient(scene_with(True, **values), loss, fields)[1])) - first
+           for values in SWEEP[1:]]
+    assert first and [len(n) for n in new] == [0] * 4
+    assert all(np.abs(g["spheres[0].center"]).max() > 0 for g in grads)
+
+
+def test_light_and_material_values_render_with_no_new_kernel():
+    first = launched(lambda: reference.render(scene_with()), True)
+    changed = [scene_with(**{"1_albedo": [0.3, 0.3, 0.9]}), scene_with(**{"0_specular": 0.1}),
+               scene_with(**{"2_ambient": 0.2})]
+    assert [launched(lambda: reference.render(s)) - first for s in changed] == [set()] * 3
+
+
+def test_a_change_of_structure_compiles():
+    first = launched(lambda: reference.render(scene_with()), True)
+    one_light = scene_with()
+    one_light = replace(one_light, lights=one_light.lights[:1])
+    assert launched(lambda: reference.render(one_light)) - first
