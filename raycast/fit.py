@@ -28,7 +28,6 @@ from __future__ import annotations
 import errno
 import math
 import os
-import re
 import stat
 import sys
 from dataclasses import dataclass
@@ -72,17 +71,6 @@ def schedule(step: int, steps: int, first: float = LEARNING_RATE) -> float:
     (0.5, 0.005)
     """
     return first * FINAL_SHARE ** (step / max(1, steps - 1))
-
-
-def split_component(field: str) -> tuple[str, int | None]:
-    """``(field, k)`` of a free field: ``spheres[0].center[2]`` is component 2 of ``spheres[0].center``.
-
-    >>> split_component("spheres[0].center[2]"), split_component("lights[1].color")
-    (('spheres[0].center', 2), ('lights[1].color', None))
-    """
-    field = field.strip()
-    match = re.fullmatch(r"(.+\.\w+)\[(\d+)\]", field)
-    return (match[1], int(match[2])) if match else (field, None)
 
 
 def _target_path(path: Path) -> None:
@@ -174,9 +162,9 @@ def _in_range(field: str, value: np.ndarray, start: np.ndarray) -> np.ndarray:
 class _Free:
     """The free fields of a fit: each a scene field or one component of it, and the scene fields they belong to."""
 
-    def __init__(self, scene: Scene, fields, field_value):
+    def __init__(self, scene: Scene, fields, field_value, split_field):
         self.names = [f.strip() for f in fields]
-        self.parts = [split_component(f) for f in self.names]
+        self.parts = [split_field(f) for f in self.names]
         self.bases = list(dict.fromkeys(base for base, _ in self.parts))
         self.start_values = {base: np.array(field_value(scene, base), np.float64) for base in self.bases}
         seen = set()
@@ -241,7 +229,7 @@ def fit(scene: Scene, target: np.ndarray, fields, *, steps: int = STEPS, learnin
     """
     from reference import gradient
     from reference.drjit_backend.device import types  # first: it chooses the libLLVM Dr.Jit loads
-    from reference.drjit_backend.gradients import field_value
+    from reference.drjit_backend.gradients import field_value, split_field
 
     import drjit as dr
     from drjit.opt import Adam
@@ -251,7 +239,7 @@ def fit(scene: Scene, target: np.ndarray, fields, *, steps: int = STEPS, learnin
         raise SceneError("target", "", f"is {target.shape[0]} x {target.shape[1]} pixels, the scene renders {n} x {m}")
     if not (math.isfinite(learning_rate) and learning_rate > 0):
         raise SceneError("--lr", "", f"must be a finite number > 0, got {learning_rate:g}")
-    free = _Free(scene, fields, field_value)
+    free = _Free(scene, fields, field_value, split_field)
     start = free.start()
     T = types(scene.render.precision)
     goal = T.Tensor(target.astype(scene.render.precision))

@@ -137,3 +137,22 @@ def test_srgb_with_an_exr_target_is_refused_as_render_refuses_it(target, tmp_pat
     render_error = capsys.readouterr().err.strip()
     assert fit_code == render_code == 2 and fit_error == render_error
     assert re.search(r"applies to \.png only, not \.exr", fit_error)
+
+
+def test_the_gradient_of_one_component_is_that_components_part_of_the_whole():
+    import drjit as dr
+
+    import reference
+    from reference.drjit_backend.gradients import field_value
+
+    scene = load_scene(FIG1, ["camera.resolution=[12, 12]"])
+
+    def loss(image):
+        return dr.sum(image * image, axis=None).array
+
+    _, whole = reference.gradient(scene, loss, ["spheres[1].center"])
+    _, parts = reference.gradient(scene, loss, ["spheres[1].center[2]", "spheres[1].center[0]"])
+    assert parts == pytest.approx({"spheres[1].center[2]": whole["spheres[1].center"][2],
+                                   "spheres[1].center[0]": whole["spheres[1].center"][0]}, rel=1e-12)
+    assert whole["spheres[1].center"][0] != 0
+    assert field_value(scene, "spheres[1].center[2]") == 5.0

@@ -20,14 +20,33 @@ LIGHT_FIELDS = ("color", "intensity", "direction", "position")
 CAMERA_FIELDS = ("specular_exponent",)
 
 
+def split_field(field: str) -> tuple[str, int | None]:
+    """A dotted field and its component: ``spheres[0].center[2]`` is component 2 of ``spheres[0].center``.
+
+    >>> split_field("spheres[0].center[2]"), split_field("lights[1].color")
+    (('spheres[0].center', 2), ('lights[1].color', None))
+    """
+    match = re.fullmatch(r"(.+\.\w+)\[(\d+)\]", field.strip())
+    return (match[1], int(match[2])) if match else (field.strip(), None)
+
+
 def field_value(scene: Scene, field: str):
-    """The value of a dotted field (``spheres[1].albedo``, ``lights[0].color``) as a float or 3-tuple.
+    """The value of a dotted field (``spheres[1].albedo``, ``lights[0].color``) as a float or 3-tuple; of one
+    component of a list (``spheres[0].center[0]``), a float.
 
     Raises
     ------
     SceneError
         The field does not exist, is not differentiable here, or is not a number or list of numbers.
     """
+    whole, component = split_field(field)
+    if component is not None:
+        value = field_value(scene, whole)
+        if not isinstance(value, tuple):
+            raise SceneError(scene.source, field, f"{whole} is a number, not a list: use {whole}")
+        if component >= len(value):
+            raise SceneError(scene.source, field, f"{whole} has {len(value)} components, 0-{len(value) - 1}")
+        return value[component]
     match = re.fullmatch(r"(spheres|lights)\[(\d+)\]\.(\w+)|camera\.(\w+)", field.strip())
     if match is None:
         raise SceneError(scene.source, field, "expected spheres[i].FIELD, lights[i].FIELD or camera.FIELD")
@@ -61,7 +80,9 @@ class Parameters:
     def __init__(self, scene: Scene, fields, T: Types):
         self.scene, self.T = scene, T
         self.variables = {}
-        for field in fields:
+        # a component (spheres[0].center[0]) differentiates its whole field; gradients() returns its part
+        self.requested = [(field.strip(), *split_field(field)) for field in fields]
+        for field in dict.fromkeys(whole for _, whole, _ in self.requested):
             value = field_value(scene, field)
             width = 3 if isinstance(value, tuple) else 1
             values = value if width == 3 else (value,)
@@ -130,11 +151,14 @@ class Parameters:
         return out
 
     def gradients(self) -> dict:
-        """Each field's gradient, shaped as its value: a float, or an array of 3."""
+        """Each requested field's gradient, shaped as its value: a float (a number, or one component), or an
+        array of 3."""
         out = {}
-        for field, variable in self.variables.items():
+        for field, whole, component in self.requested:
+            variable = self.variables[whole]
             values = np.array([dr.grad(v).numpy()[0] for v in variable], np.float64)
-            out[field] = values if len(variable) == 3 else float(values[0])
+            out[field] = float(values[component]) if component is not None else (
+                values if len(variable) == 3 else float(values[0]))
         return out
 
 
@@ -172,7 +196,8 @@ def gradient(scene: Scene, loss, fields, *, where: str | None = None) -> tuple[f
         Dotted fields as in ``--set``: ``spheres[i].center``, ``.radius``,
         ``.albedo`` (constant), ``.ambient``, ``.lambert``, ``.specular``;
         ``lights[i].color``, ``.intensity``, ``.direction``, ``.position``;
-        ``camera.specular_exponent``. World space, as in the scene file; a
+        ``camera.specular_exponent``; or one component of a list field
+        (``spheres[0].center[0]``). World space, as in the scene file; a
         direction's derivative is that of the normalised direction.
 
     Returns

@@ -46,11 +46,21 @@ UNROLLED_SPHERES = 8
 LIGHT_LOOP = 8
 
 
-def _gather(T, array, index, active=True):
-    """``array[index]``; an array of one entry (a value every sphere shares, :class:`Spheres`) as it is."""
-    if dr.width(array) == 1:
-        return array
-    return dr.gather(T.Float, array, index, active)
+def _per_sphere(T, which, count: int):
+    """``pick(array) = array[which]``, the hit sphere's entry of a per-sphere array: up to
+    :data:`UNROLLED_SPHERES` spheres by selects on ``which`` among the entries (each read once for the whole
+    image; a vector gather per sample costs more), else a gather."""
+    if count > UNROLLED_SPHERES or count == 0:
+        return lambda array: dr.gather(type(array), array, which)
+    chosen = [which == j for j in range(count - 1)]
+
+    def pick(array):
+        value = dr.gather(type(array), array, T.UInt(count - 1))
+        for j in range(count - 2, -1, -1):
+            value = dr.select(chosen[j], dr.gather(type(array), array, T.UInt(j)), value)
+        return value
+
+    return pick
 
 
 def trace(scene: CameraSpaceScene, T: Types, samples: int, params=None):
@@ -86,17 +96,18 @@ def trace(scene: CameraSpaceScene, T: Types, samples: int, params=None):
         z, ids = _nearest_culled(T, formulas, scene, s, k, col, sx, sy, centre, radius)
     hit = ids != 0xFFFFFFFF
     which = dr.select(hit, ids, 0)
-    center = tuple(_gather(T, c, which) for c in spheres.center)
-    r = _gather(T, spheres.radius, which)
+    pick = _per_sphere(T, which, spheres.count)
+    center = tuple(pick(c) for c in spheres.center)
+    r = pick(spheres.radius)
     if params is not None:  # the hit's z again, outside the loop, so that it carries the gradient of the centre and radius
         z = dr.select(hit, formulas.hit(sx, sy, *center, r), math.inf)
 
     # "the point of intersection ... P(z) = [z(x/f), z(y/f), z]. We can compute the surface normal"
     p, normal = formulas.surface(sx, sy, dr.select(hit, z, 0), center, r)
 
-    total = [_gather(T, a, which) for a in spheres.ambient]
-    lambert = [_gather(T, a, which) for a in spheres.lambert]
-    specular = [_gather(T, a, which) for a in spheres.specular]
+    total = [pick(a) for a in spheres.ambient]
+    lambert = [pick(a) for a in spheres.lambert]
+    specular = [pick(a) for a in spheres.specular]
     if scene.lights and (spheres.use_lambert or spheres.use_specular):
         k_exp = grads.get("camera.specular_exponent", _exponent(T, dtype.type(scene.camera.specular_exponent)))
         w_camera = formulas.toward_camera(p) if spheres.use_specular else None  # only where a specular term needs it
@@ -116,7 +127,7 @@ def trace(scene: CameraSpaceScene, T: Types, samples: int, params=None):
             for light in light_values(scene, T, dtype, grads):
                 w_light, distance = lights.toward_light(light.direction, light.position, p, ops=DRJIT)
                 total = add(total, light.rgb, w_light, distance, light.grid)
-    radiance = tuple(dr.select(hit, c, 0) for c in shading.shaded(_albedo(T, normal, which, spheres), total))
+    radiance = tuple(dr.select(hit, c, 0) for c in shading.shaded(_albedo(normal, which, spheres, pick), total))
     normal = tuple(dr.select(hit, c, 0) for c in normal)
     return radiance, z, dr.select(hit, T.UInt(ids), 0xFFFFFFFF), normal
 
@@ -209,13 +220,13 @@ def _light_loop(T, total, p, table: LightTable, add):
 def _lit(T, p, normal, w_light, distance, hit, which, spheres: Spheres, grid: Grid, base=0, disc_base=0):
     """``shadows = true``: 1 where the light counts at ``P`` (``n.l > 0``, no other sphere on the segment), else 0.
 
-    As :func:`reference.numpy_backend.shadows.lit`. Up to
-    :data:`UNROLLED_SPHERES` spheres, every other sphere is tested, unrolled.
-    Above, the spheres tested are those of the light's grid cell
+    As :func:`reference.numpy_backend.shadows.lit`. The spheres tested are those of the light's grid cell
     (:func:`reference.drjit_backend.scene_arrays.shadow_grid`; in the loop over
     lights, light ``l``'s cells from ``base`` and its discs from
     ``disc_base`` of :class:`~reference.drjit_backend.scene_arrays.LightTable`'s),
-    in a symbolic loop that stops at the first blocker. Of those, a
+    in a symbolic loop that stops at the first blocker (also on few spheres: unrolled, every lane would run
+    the stable segment test, in twice the precision, for every sphere; the loop runs it only where a sphere's
+    disc holds the point, and Fig 1 renders in about half the time so). Of those, a
     directional light's segment from ``P`` is tested only against the spheres
     whose disc seen along the light, widened as in
     :func:`reference.culling.blockers`, holds ``P`` and whose far side lies
@@ -229,14 +240,6 @@ def _lit(T, p, normal, w_light, distance, hit, which, spheres: Spheres, grid: Gr
     lit = hit & (dot(normal, w_light) > 0)
     centre = [dr.detach(c) for c in spheres.center]
     radius = dr.detach(spheres.radius)
-    if spheres.count <= UNROLLED_SPHERES:
-        blocked = dr.zeros(T.Bool, dr.width(which))
-        for j in range(spheres.count):
-            at = T.UInt(j)
-            meets = shadow.segment_blocked(p, w_light, distance, [dr.gather(T.Float, c, at) for c in centre],
-                                           dr.gather(T.Float, radius, at), ops=DRJIT)
-            blocked |= shadow.may_shadow(at, which) & meets
-        return dr.select(lit & ~blocked, T.Float(1), T.Float(0))
     if grid.axes is None:
         cell = dr.zeros(T.UInt, dr.width(which))
     else:
@@ -275,17 +278,17 @@ def _lit(T, p, normal, w_light, distance, hit, which, spheres: Spheres, grid: Gr
     return dr.select(lit & ~blocked, T.Float(1), T.Float(0))
 
 
-def _albedo(T, normal, which, spheres: Spheres):
-    """Per-sample RGB albedo, as the NumPy backend's: uniform entries gathered, patterns evaluated
-    (:func:`reference.equations.albedo.stripes` of their bands) where a sphere has one."""
+def _albedo(normal, which, spheres: Spheres, pick):
+    """Per-sample RGB albedo, as the NumPy backend's: uniform entries picked (:func:`_per_sphere`), patterns
+    evaluated (:func:`reference.equations.albedo.stripes` of their bands) where a sphere has one."""
     out = []
     for c in range(3):
-        value = _gather(T, spheres.uniform_albedo[c], which)
+        value = pick(spheres.uniform_albedo[c])
         pattern = spheres.pattern[c]
         if pattern is not None:
-            band = patterns.stripes(normal, [_gather(T, a, which) for a in pattern["axis"]],
-                                    *(_gather(T, pattern[key], which) for key in ("count", "low", "high")), ops=DRJIT)
-            value = dr.select(dr.gather(T.Bool, pattern["on"], which), band, value)
+            band = patterns.stripes(normal, [pick(a) for a in pattern["axis"]],
+                                    *(pick(pattern[key]) for key in ("count", "low", "high")), ops=DRJIT)
+            value = dr.select(pick(pattern["on"]), band, value)
         out.append(value)
     return tuple(out)
 

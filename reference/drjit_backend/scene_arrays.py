@@ -15,8 +15,10 @@ from .device import Types
 
 #: Samples along one side of a culling tile.
 TILE = 16
-#: Cells along one side of a directional light's shadow grid, at most.
-SHADOW_GRID = 64
+#: Cells along one side of a directional light's shadow grid, at most (the grid has about ``2 sqrt(count)`` a
+#: side, so a cell holds a few discs at any sphere count up to about 260,000: at 64, 100,000 spheres put about
+#: 25 candidates in a cell and the shadow loops took twice as long).
+SHADOW_GRID = 1024
 
 
 @dataclass(frozen=True)
@@ -88,11 +90,18 @@ def tile_grid(scene: CameraSpaceScene, samples: int, T: Types) -> tuple:
     return start, index, tiles, box_arrays
 
 
-def _grid_arrays(scene: CameraSpaceScene, light) -> dict:
-    """:func:`shadow_grid`'s lists and frame as NumPy values (``axes``/``discs`` ``None`` for one cell of every sphere)."""
+def sphere_geometry(scene: CameraSpaceScene) -> tuple[np.ndarray, np.ndarray]:
+    """The camera-space centres ``(count, 3)`` and radii ``(count,)`` in float64, read once per render for the
+    grids of every light (reading them from the scene's spheres is a Python loop)."""
+    return (np.array([s.center for s in scene.spheres], np.float64).reshape(-1, 3),
+            np.array([s.radius for s in scene.spheres], np.float64))
+
+
+def _grid_arrays(scene: CameraSpaceScene, light, geometry=None) -> dict:
+    """:func:`shadow_grid`'s lists and frame as NumPy values (``axes``/``discs`` ``None`` for one cell of every
+    sphere); ``geometry``: :func:`sphere_geometry` of ``scene``, if already read."""
     count = len(scene.spheres)
-    centre = np.array([s.center for s in scene.spheres], np.float64).reshape(-1, 3)
-    radius = np.array([s.radius for s in scene.spheres], np.float64)
+    centre, radius = geometry if geometry is not None else sphere_geometry(scene)
     zeros = np.zeros(count, np.int64)
     if light.direction is None or count == 0 or not np.isfinite(centre).all():
         return {"csr": _csr_arrays(zeros, zeros, zeros, zeros, 1), "u0": 0.0, "v0": 0.0, "inverse": 0.0, "cells": 1,
@@ -117,7 +126,7 @@ def _opaque(T: Types, dtype, value):
     return dr.opaque(T.Float, dtype.type(max(min(value, np.finfo(dtype).max), -np.finfo(dtype).max)))
 
 
-def shadow_grid(scene: CameraSpaceScene, light, T: Types) -> Grid:
+def shadow_grid(scene: CameraSpaceScene, light, T: Types, geometry=None) -> Grid:
     """The spheres that can block a segment toward ``light``, binned by where the segment starts.
 
     Directional: a segment from ``P`` along ``w`` can only meet a sphere whose
@@ -127,7 +136,7 @@ def shadow_grid(scene: CameraSpaceScene, light, T: Types) -> Grid:
     every sphere.
     """
     dtype = np.dtype(scene.render.precision)
-    arrays = _grid_arrays(scene, light)
+    arrays = _grid_arrays(scene, light, geometry)
     start, index = (T.UInt(a.astype(np.uint32)) for a in arrays["csr"])
     if arrays["axes"] is None:
         return Grid(start, index, 0.0, 0.0, 0.0, 1)
@@ -166,7 +175,8 @@ def light_table(scene: CameraSpaceScene, T: Types, dtype) -> LightTable:
     """:class:`LightTable` of ``scene``'s lights (its values, not differentiable)."""
     lights = scene.lights
     spheres = len(scene.spheres)
-    grids = [_grid_arrays(scene, light) for light in lights]
+    geometry = sphere_geometry(scene)
+    grids = [_grid_arrays(scene, light, geometry) for light in lights]
     cells = np.array([g["cells"] ** 2 for g in grids], np.int64)
     base = np.cumsum(cells) - cells
     index_offset = np.cumsum([g["csr"][1].size - 1 for g in grids]) - np.array([g["csr"][1].size - 1 for g in grids])
@@ -237,6 +247,7 @@ def light_values(scene: CameraSpaceScene, T: Types, dtype, grads: dict) -> list[
         return tuple(dr.opaque(T.Float, dtype.type(v)) for v in values)
 
     lights = []
+    geometry = sphere_geometry(scene) if scene.lights else None
     for index, light in enumerate(scene.lights):
         rgb = grads.get(f"lights[{index}].rgb", opaque(np.asarray(light.rgb, dtype)))
         direction = position = None
@@ -244,5 +255,5 @@ def light_values(scene: CameraSpaceScene, T: Types, dtype, grads: dict) -> list[
             direction = grads.get(f"lights[{index}].direction", opaque(light.direction))
         else:
             position = grads.get(f"lights[{index}].position", opaque(light.position))
-        lights.append(LightValues(rgb, direction, position, shadow_grid(scene, light, T)))
+        lights.append(LightValues(rgb, direction, position, shadow_grid(scene, light, T, geometry)))
     return lights
