@@ -101,3 +101,56 @@ def test_a_change_of_structure_compiles():
     one_light = scene_with()
     one_light = replace(one_light, lights=one_light.lights[:1])
     assert launched(lambda: reference.render(one_light)) - first
+
+
+# --- the strategies: unrolled spheres, culled spheres, lights as a loop --------------------------------------
+
+from unittest import mock  # noqa: E402
+
+from reference.drjit_backend import kernel  # noqa: E402
+from reference.scene import Light  # noqa: E402
+from validation.bench import lights_around  # noqa: E402
+
+
+def numpy_and_drjit(scene):
+    ours = reference.render(replace(scene, render=replace(scene.render, backend="numpy")))
+    theirs = reference.render(replace(scene, render=replace(scene.render, backend="drjit")))
+    return ours, theirs
+
+
+@pytest.mark.parametrize("unrolled_up_to", [0, 8])
+@pytest.mark.parametrize("precision", ["float64", "float32"])
+def test_unrolled_and_culled_spheres_give_numpys_z_bit_for_bit(unrolled_up_to, precision):
+    scene = scene_with(True, **SWEEP[2])
+    scene = replace(scene, render=replace(scene.render, precision=precision))
+    with mock.patch.object(kernel, "UNROLLED_SPHERES", unrolled_up_to):
+        ours, theirs = numpy_and_drjit(scene)
+    assert np.array_equal(ours.z, theirs.z) and np.array_equal(ours.sphere, theirs.sphere)
+    assert np.abs(ours.image - theirs.image).max() <= (1e-12 if precision == "float64" else 1e-6)
+
+
+@pytest.mark.parametrize("spheres", [3, 20])
+def test_lights_as_a_loop_render_numpys_image_with_shadows_and_both_kinds(spheres, rng):
+    """3 spheres (unrolled) and 20 in a cluster (culled, by each light's grid in the loop)."""
+    scene = scene_with(True)
+    if spheres > 3:
+        cluster = [{"center": [float(x), float(y), float(z)], "radius": 0.45, "specular": 0.3}
+                   for x, y, z in rng.uniform((-1.5, -1.5, 5.0), (1.5, 1.5, 8.0), (spheres, 3))]
+        scene = make_scene(cluster, [], camera={"resolution": [32, 32]}, render={"shadows": True})
+    lights = list(lights_around(kernel.LIGHT_LOOP + 3))
+    lights[2] = Light(position=(2.0, 3.0, 1.0), color=(1.0, 0.6, 0.3))
+    lights[5] = Light(direction=(0.2, -1.0, -0.4), intensity=0.5)
+    ours, theirs = numpy_and_drjit(replace(scene, lights=tuple(lights)))
+    assert np.abs(ours.image - theirs.image).max() <= 1e-12
+    unshadowed, _ = numpy_and_drjit(replace(scene, lights=tuple(lights), render=replace(scene.render, shadows=False)))
+    assert np.abs(unshadowed.image - ours.image).max() > 1e-3  # the loop's shadows are there
+
+
+def test_the_kernel_does_not_grow_with_the_light_count():
+    """From LIGHT_LOOP lights on: the same kernel (by hash) for 2x and 8x as many lights."""
+    def kernels(count):
+        scene = replace(scene_with(True), lights=lights_around(count))
+        return launched(lambda: reference.render(scene), True)
+
+    assert kernels(kernel.LIGHT_LOOP * 2) == kernels(kernel.LIGHT_LOOP * 8)
+    assert kernels(kernel.LIGHT_LOOP - 1) != kernels(kernel.LIGHT_LOOP - 2)  # unrolled below
