@@ -6,8 +6,8 @@ What ``raycast bench`` measures of the drjit backend, and nothing else
 - the throughput rows of :data:`validation.bench.DRJIT_RENDERERS` (the
   backend and the ``limit`` kernel, float64 and float32, on ``llvm`` and,
   where Dr.Jit finds a CUDA device, on ``cuda``) on both throughput scenes,
-  interleaved as the bench interleaves them, with the NumPy float64 row first
-  (every ratio is taken to it);
+  interleaved as the bench interleaves them (the NumPy rows left out: their
+  ratios are to the first row, the drjit backend in float64 on llvm);
 - the sphere-count series of the drjit rows (10 to 100,000 spheres);
 - the light-count series of the drjit rows (1 to 2000 lights at 16^2).
 
@@ -37,7 +37,7 @@ ESTIMATES = {"throughput": 90.0, "spheres": 90.0, "lights": 60.0}
 
 def stages(devices: tuple[str, ...]):
     """``(name, measure)`` of each stage, in order."""
-    drjit_rows = (bench.RENDERERS[0], *bench.DRJIT_RENDERERS)
+    drjit_rows = bench.DRJIT_RENDERERS
     series = [r for r in bench.SERIES_RENDERERS if r.needs in (bench.DRJIT, bench.DRJIT_CUDA)]
     lights = [r for r in bench.LIGHT_RENDERERS if r.needs in (bench.DRJIT, bench.DRJIT_CUDA)]
     scene = bench.load_scene(bench.fig1_path())

@@ -27,7 +27,7 @@ from reference.drjit_backend import kernel  # noqa: E402  (chooses the libLLVM f
 from reference.drjit_backend.render import render  # noqa: E402
 from validation.many_spheres import sphere_field  # noqa: E402
 
-COUNTS = (1, 2, 4, 6, 8, 12, 16, 24, 32)
+COUNTS = (1, 2, 4, 8, 12, 16, 24, 32)
 ROUNDS = 5
 
 

@@ -156,8 +156,9 @@ def test_series_targets_are_skipped_where_their_points_were_not_measured():
 def test_series_caps_leave_out_the_costly_points():
     at = {count: [(r.renderer, r.variant, r.integrator) for r in bench._capped(bench.SERIES_RENDERERS,
                                                                              ("llvm_ad_rgb", bench.DRJIT), count)]
-          for count in (1000, 20_000, 100_000)}
-    assert ("reference", "numpy float64", "report") in at[1000] and ("mitsuba", "llvm_ad_rgb", "direct") in at[20_000]
+          for count in (100, 1000, 20_000, 100_000)}
+    assert ("reference", "numpy float64", "report") in at[100] and ("mitsuba", "llvm_ad_rgb", "direct") in at[20_000]
+    assert ("reference", "numpy float64", "report") not in at[1000]
     assert at[100_000] == [("reference", "drjit float32", "report")]  # no cuda here, no NumPy, no Mitsuba
     assert bench._capped(bench.SERIES_RENDERERS, (), 10) == [bench.SERIES_RENDERERS[0]]
 

@@ -100,9 +100,10 @@ NUMPY_SPHERE_COUNTS = (1, 10, 100, 1000)
 LIGHT_COUNTS = (1, 10, 100, 1000, 2000)
 LIGHT_RESOLUTION = 16
 #: The largest count each series row is measured at, by (renderer, variant, integrator), where its cost would
-#: dominate the run: the NumPy backend's shadow loop takes about 8 s at 1000 spheres at 1024^2 on 2 cores,
-#: Mitsuba's ``load_dict`` about 15 s at 100,000 spheres (its render is timed, its load is not, but is paid).
-SERIES_CAPS = {("reference", "numpy float64", "report"): 1_000, ("mitsuba", "llvm_ad_rgb", "direct"): 20_000}
+#: dominate the run: the NumPy backend with shadows takes about 10 s a render at 1000 spheres at 1024^2 on 2
+#: cores (its shadows-off series, ``numpy_spheres``, goes to 1000), Mitsuba's ``load_dict`` about 15 s at
+#: 100,000 spheres (its render is timed, its load is not, but is paid).
+SERIES_CAPS = {("reference", "numpy float64", "report"): 100, ("mitsuba", "llvm_ad_rgb", "direct"): 20_000}
 #: Interleaved rounds of each point of the sphere- and light-count series.
 SERIES_ROUNDS = 3
 MITSUBA_VARIANTS = ("llvm_ad_rgb", "scalar_rgb")
@@ -952,7 +953,7 @@ def print_results(results: dict) -> None:
         "resolution": ("Resolution (Fig 1)", ["resolution", "seconds", "rays_per_second", "peak_memory_bytes",
                                                "array_peak_bytes"]),
         "spheres": ("Sphere count at constant covered area (validation.many_spheres.sphere_field), shadows on, "
-                    "1024 x 1024; NumPy up to 1,000 spheres, Mitsuba up to 20,000 (SERIES_CAPS)",
+                    "1024 x 1024; NumPy up to 100 spheres, Mitsuba up to 20,000 (SERIES_CAPS)",
                     ["spheres", "covered_fraction", *_SERIES_COLUMNS]),
         "numpy_spheres": ("Sphere count, the NumPy backend, shadows off (1024 x 1024)",
                           ["spheres", "covered_fraction", "seconds", "rays_per_second"]),

@@ -37,10 +37,12 @@ from .device import Types
 from .ops import DRJIT
 from .scene_arrays import TILE, Grid, LightTable, Spheres, light_table, light_values, tile_grid
 
-#: Up to this many spheres the kernel tests every sphere, unrolled (no culling lists, no symbolic loops: on few
-#: spheres their bookkeeping costs more than the tests it saves); above it, the culling lists in symbolic loops.
-#: The crossover measured by ``scripts/crossover.py`` (``sphere_field`` scenes, shadows on, 2-core CPU).
-UNROLLED_SPHERES = 8
+#: Up to this many spheres the kernel's nearest hit tests every sphere, unrolled (no culling lists, no symbolic
+#: loop: on few spheres their bookkeeping costs more than the tests it saves), and reads the hit sphere's values
+#: by selects; above it, the culling lists in symbolic loops. ``scripts/crossover.py`` measures the crossover
+#: (``sphere_field`` scenes, shadows on, 512^2, float32): on a shared 2-core CPU the culled kernel took 1.8x the
+#: unrolled one's time at 2 spheres, 1.1x at 12, 1.0x at 16 and 0.7x at 24.
+UNROLLED_SPHERES = 12
 #: From this many lights on, the lights are a symbolic loop over arrays (the kernel's size no longer grows with
 #: their count); below it, unrolled. Gradients always unroll them.
 LIGHT_LOOP = 8
