@@ -279,3 +279,21 @@ def test_throughput_and_target_rows_are_their_schemas():
     spheres = [{"spheres": 10, "seconds": 1.0}, {"spheres": 1000, "seconds": 2.0}]
     targets = bench.targets(rows, resolution, [], [], spheres)
     assert {tuple(t) for t in targets} == {bench.TARGET.names()}
+
+
+def test_every_drjit_and_limit_row_renders_its_image(monkeypatch):
+    """Each row of DRJIT_RENDERERS that runs here, prepared and called as the bench calls it, on Fig 1 at 16^2;
+    and the light series' peak memory in a fresh process with the drjit backend."""
+    devices = bench.drjit_devices()
+    if bench.DRJIT not in devices:
+        pytest.skip("Dr.Jit's LLVM backend does not run here")
+    scene = bench.with_resolution(bench.throughput_scene("fig1"), 16)
+    rows = bench.throughput(scene, devices, bench.DRJIT_RENDERERS, rounds=1)
+    assert [r["variant"] for r in rows] == ["drjit float64", "fused float64", "drjit float32", "fused float32"]
+    assert all(r["device"] == "drjit llvm" for r in rows)
+    points = bench.light_series(reference.load_scene(bench.fig1_path()), devices, counts=(2,), rounds=1)
+    assert [p["variant"] for p in points] == ["numpy float64", "drjit float64", "drjit float32"]
+    assert all(p["peak_memory_bytes"] > 0 for p in points)
+    monkeypatch.setattr(bench, "THROUGHPUT_RESOLUTION", 64)
+    [point] = bench.sphere_series(devices, counts=(2000,), rounds=1)  # beyond NumPy's cap: drjit alone
+    assert point["variant"] == "drjit float32" and 0.1 < point["covered_fraction"] < 0.3

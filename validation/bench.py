@@ -238,8 +238,8 @@ scene = load_scene(sys.argv[1], [a for a in sys.argv[2:] if not a.startswith("--
 before = high_water()
 tracemalloc.start()
 if where:
-    from validation.bench import _drjit_backend
-    _drjit_backend().render(scene, ("image",), where=where[0])
+    from validation.bench import drjit_render
+    drjit_render()(scene, ("image",), where=where[0])
 else:
     render(scene, outputs=("image",), progress=False)
 arrays = tracemalloc.get_traced_memory()[1]
@@ -265,12 +265,12 @@ def throughput_scene(name: str):
     return with_resolution(load_scene(scene_path(name), ["render.shadows=true"]), THROUGHPUT_RESOLUTION)
 
 
-def _drjit_backend():
-    """The drjit backend's render module (its ``render(scene, outputs, where=)``); importing it chooses the
-    libLLVM Dr.Jit loads."""
-    from reference.drjit_backend import render as drjit_render
+def drjit_render():
+    """The drjit backend's ``render(scene, outputs, where=)`` (:func:`reference.drjit_backend.render.render`);
+    importing it chooses the libLLVM Dr.Jit loads."""
+    from reference.drjit_backend.render import render
 
-    return drjit_render
+    return render
 
 
 def drjit_devices() -> tuple[str, ...]:
@@ -278,7 +278,7 @@ def drjit_devices() -> tuple[str, ...]:
     renders (libLLVM new enough), :data:`DRJIT_CUDA` where it finds a CUDA device; a one-line notice on stderr
     for each that does not run, and for a CUDA device found."""
     try:
-        _drjit_backend()
+        drjit_render()
         from reference.drjit_backend.device import LLVM_MAJOR
     except (ImportError, SceneError) as error:
         print(f"raycast bench: the drjit backend not measured: {error}", file=sys.stderr)
@@ -420,8 +420,8 @@ def _reference(precision: str, backend: str = "numpy", where: str = "llvm") -> R
         case = replace(scene, render=replace(scene.render, precision=precision, backend=backend))
         if backend != DRJIT:
             return (lambda: render(case, outputs=("image",), progress=False)), None
-        drjit_render = _drjit_backend().render
-        return (lambda: drjit_render(case, ("image",), where=where)), DRJIT
+        call = drjit_render()
+        return (lambda: call(case, ("image",), where=where)), DRJIT
 
     row = Renderer("reference", f"{backend} {precision}", "report", True, prepare, ours_rays, scenes=tuple(SCENES),
                    precision=precision, output=_ours)
@@ -437,7 +437,7 @@ def _limit(precision: str, where: str = "llvm") -> Renderer:
 
     def prepare(scene):
         case = replace(scene, render=replace(scene.render, precision=precision))
-        _drjit_backend()  # the libLLVM, as the backend's rows load it
+        drjit_render()  # the libLLVM, as the backend's rows load it
         return (lambda: fused_limit.render_image(case, where)), DRJIT
 
     return Renderer("limit", f"fused {precision}", "report", True, prepare, ours_rays,
@@ -746,7 +746,7 @@ def sphere_series(variants=(), counts=SPHERE_COUNTS, rounds: int = SERIES_ROUNDS
         scene = sphere_field(count, resolution=THROUGHPUT_RESOLUTION)
         scene = replace(scene, render=replace(scene.render, shadows=True))
         covered = float((render(scene, outputs=("sphere",), progress=False).sphere >= 0).mean()) \
-            if count <= 1000 or DRJIT not in variants else float((_drjit_backend().render(
+            if count <= 1000 or DRJIT not in variants else float((drjit_render()(
                 replace(scene, render=replace(scene.render, backend=DRJIT)), ("sphere",), where="llvm").sphere >= 0
             ).mean())
         rows += [{"spheres": count, "covered_fraction": covered, **row}
