@@ -355,7 +355,8 @@ def test_every_format_stays_under_1_gib_at_4096(suffix):
 def test_bench_records_the_command_memory_in_its_schema():
     from validation import bench
 
-    row = {"format": ".png", "resolution": 16, "peak_memory_bytes": 2**31}
+    row = {"format": ".png", "resolution": 16, "backend": "numpy", "kernel_cache": "none", "seconds": 1.0,
+           "compile_seconds": 0.0, "kernels": 0, "cache_hits": 0, "peak_memory_bytes": 2**31}
     assert bench.SCALING["render_command"].check(row) is row
     assert [t["status"] for t in bench.command_targets([row, {**row, "peak_memory_bytes": 2**29}])] == [
         "short", "pass"]

@@ -686,12 +686,11 @@ def command_series(path: Path, variants=(DRJIT,)) -> list[dict]:
 
 
 def command_targets(rows: list[dict]) -> list[dict]:
-    """Each format's ``raycast render`` peak memory at the largest resolution: under 1 GiB."""
+    """Each ``raycast render`` row's peak memory: under 1 GiB."""
     return [TARGET.check({"name": f"render_command_peak_memory_gib_{row['format'][1:]}_{row['resolution']}"
-                                  + ("_drjit" if row["backend"] == DRJIT else ""),
+                                  + (f"_drjit_{row['kernel_cache']}" if row.get("backend") == DRJIT else ""),
                           "value": row["peak_memory_bytes"] / GIB, "target": 1.0, "comparison": "<=",
-                          "status": "pass" if row["peak_memory_bytes"] <= GIB else "short"})
-            for row in rows if row["resolution"] == RESOLUTIONS[-1]]
+                          "status": "pass" if row["peak_memory_bytes"] <= GIB else "short"}) for row in rows]
 
 
 def resolution_series(path: Path, scene) -> list[dict]:
