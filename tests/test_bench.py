@@ -161,6 +161,8 @@ def test_series_caps_leave_out_the_costly_points():
     assert ("reference", "numpy float64", "report") not in at[1000]
     assert at[100_000] == [("reference", "drjit float32", "report")]  # no cuda here, no NumPy, no Mitsuba
     assert bench._capped(bench.SERIES_RENDERERS, (), 10) == [bench.SERIES_RENDERERS[0]]
+    lights = bench._capped(bench.LIGHT_RENDERERS, (bench.DRJIT,), max(bench.LIGHT_COUNTS), bench.LIGHT_CAPS)
+    assert [r.variant for r in lights] == ["numpy float64", "drjit float64", "drjit float32"]  # NumPy at 2000 too
 
 
 def test_series_points_take_mitsubas_ratio_round_by_round(monkeypatch):

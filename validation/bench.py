@@ -104,6 +104,8 @@ LIGHT_RESOLUTION = 16
 #: cores (its shadows-off series, ``numpy_spheres``, goes to 1000), Mitsuba's ``load_dict`` about 15 s at
 #: 100,000 spheres (its render is timed, its load is not, but is paid).
 SERIES_CAPS = {("reference", "numpy float64", "report"): 100, ("mitsuba", "llvm_ad_rgb", "direct"): 20_000}
+#: The light-count series measures every renderer at every count (NumPy's 2000 lights at 16^2: seconds).
+LIGHT_CAPS: dict = {}
 #: Interleaved rounds of each point of the sphere- and light-count series.
 SERIES_ROUNDS = 3
 MITSUBA_VARIANTS = ("llvm_ad_rgb", "scalar_rgb")
@@ -712,10 +714,10 @@ LIGHT_RENDERERS = (_reference("float64"), _reference("float64", DRJIT), _referen
                    _reference("float32", DRJIT, "cuda"))
 
 
-def _capped(renderers, variants, count: int) -> list:
-    """The renderers that run here and are measured at ``count`` (:data:`SERIES_CAPS`)."""
+def _capped(renderers, variants, count: int, caps=SERIES_CAPS) -> list:
+    """The renderers that run here and are measured at ``count`` (``caps``: :data:`SERIES_CAPS` or :data:`LIGHT_CAPS`)."""
     return [r for r in renderers if (r.needs is None or r.needs in variants)
-            and count <= SERIES_CAPS.get((r.renderer, r.variant, r.integrator), math.inf)]
+            and count <= caps.get((r.renderer, r.variant, r.integrator), math.inf)]
 
 
 def series_points(scene, renderers, rounds: int = SERIES_ROUNDS) -> list[dict]:
@@ -786,7 +788,7 @@ def light_series(scene, variants=(), counts=LIGHT_COUNTS, rounds: int = SERIES_R
     rows = []
     for count in counts:
         case = light_scene(scene, count)
-        usable = _capped(LIGHT_RENDERERS, variants, count)
+        usable = _capped(LIGHT_RENDERERS, variants, count, LIGHT_CAPS)
         for r, row in zip(usable, series_points(case, usable, rounds)):
             backend, precision = r.variant.split()
             where = row["device"].split()[-1]
