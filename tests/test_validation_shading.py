@@ -319,7 +319,7 @@ def test_fig12_largest_error_is_two_shadow_segments_within_mitsubas_origin_offse
     within Mitsuba's origin offset ``mag``; with the offset left out of the bound, one is unexplained."""
     from reference import load_scene
 
-    scene = shading.comparable(load_scene(_scene("fig12_white_20")))
+    scene = shading.comparable(load_scene(_scene("fig12_white_20")), shadows_forced=True)  # its shadow edges
     ours = render(scene).image
     centres = shading.compare_centres(scene, chosen_variant[0], ours)
     codes = centres.explanation.codes

@@ -9,11 +9,15 @@ each emitter's ``sample_direction``, the shadow ray ``scene.ray_test`` of
 ``si.spawn_ray_to`` (as ``Scene::sample_emitter_direction`` does), the BSDF's
 ``eval`` and the surface's own emission (the report's ambient,
 ``si.emitter(scene).eval``). Emission does not light other spheres here: the
-report's ambient belongs to its own sphere. It renders the deterministic
-comparison, the statistical one where a scene has several lights (jittered:
-``direct``'s one-light sampling would need far more samples), Mitsuba's
-equal-work row of the benchmark (:mod:`validation.bench`) and the spectral
-study. The radiance is a ``mi.Spectrum``: three channels in RGB variants, the
+report's ambient belongs to its own sphere. ``shadows = false`` (the
+scene's own setting, :mod:`validation.attribution`) traces no shadow ray.
+
+This integrator is ours, not Mitsuba's: where it renders, Mitsuba computes
+the camera rays, the intersections, the shadow rays and its emitters' and
+BSDFs' values, while the sum over lights, what is summed and when a light
+counts are our code. Which checks it renders is declared in
+:mod:`validation.attribution` (the pixel-centre comparison, the z-test on some
+scenes, the spectral study, the equal-work row of :mod:`validation.bench`). The radiance is a ``mi.Spectrum``: three channels in RGB variants, the
 sampled wavelengths' values in spectral ones.
 
 Mitsuba is imported only in :func:`register`.
@@ -35,6 +39,7 @@ def register() -> None:
     class AllLights(mi.SamplingIntegrator):
         def __init__(self, props):
             mi.SamplingIntegrator.__init__(self, props)
+            self.shadows = bool(props.get("shadows", True))
 
         def sample(self, scene, sampler, ray, medium=None, active=True):
             si = scene.ray_intersect(mi.Ray3f(ray), active)
@@ -52,13 +57,16 @@ def register() -> None:
                 if mi.has_flag(emitter.flags(), mi.EmitterFlags.Surface):
                     continue
                 ds, weight = emitter.sample_direction(si, mi.Point2f(0.5, 0.5), valid)
-                blocked = scene.ray_test(si.spawn_ray_to(ds.p), valid)
-                visible = (valid and not blocked) if scalar else valid & ~blocked
+                if self.shadows:
+                    blocked = scene.ray_test(si.spawn_ray_to(ds.p), valid)
+                    visible = (valid and not blocked) if scalar else valid & ~blocked
+                else:
+                    visible = valid
                 f = bsdf.eval(ctx, si, si.to_local(ds.d), visible)
                 radiance += dr.select(visible, f * weight, 0.0)
             return radiance, valid, []
 
         def to_string(self):
-            return "AllLights[]"
+            return f"AllLights[shadows={self.shadows}]"
 
     mi.register_integrator(NAME, AllLights)

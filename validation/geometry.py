@@ -1,6 +1,8 @@
 """``raycast validate geometry``: our camera and hits against Mitsuba 3's, ray by ray.
 
-Three comparisons on every pixel, Mitsuba doing the work being checked:
+Three comparisons on every pixel, of what Mitsuba computes here: its camera
+and its ray/sphere intersection (the spheres are given bare, with no BSDF or
+light; :func:`validation.attribution.geometry`):
 
 1. **camera**: Mitsuba's ``sensor.sample_ray`` at each pixel centre against our
    primary ray (the angle between the directions);
@@ -36,6 +38,7 @@ from reference.output import write_png
 from reference.render import render
 from reference.scene import Scene
 
+from . import attribution
 from .bounds import SAFETY_FACTOR, Margins, Roundoff, at_sphere, margins
 from .mitsuba_scene import NEAR_CLIP, scene_extent, to_mitsuba_dict
 from .mitsuba_trace import sensor_rays, trace_front
@@ -44,9 +47,6 @@ from .records import FLAG, NUMBER, OBJECT, TEXT, Field, Schema, write_text
 from .runner import RUN_FIELDS, run_checks
 from .timing import timed
 from .variant import describe_libllvm, loaded_libllvm
-
-#: The geometry integrator of comparison 3.
-AOV_INTEGRATOR = {"type": "aov", "aovs": "p:position,id:shape_index"}
 
 
 # --- Mitsuba's side ------------------------------------------------------------------------------
@@ -58,7 +58,7 @@ def aov_image(mi, scene: Scene) -> tuple[np.ndarray, np.ndarray]:
     Mitsuba's ``shape_index`` numbering differs between variants, so each
     value is mapped to the sphere on whose surface its pixels' positions lie.
     """
-    data = to_mitsuba_dict(scene, integrator=AOV_INTEGRATOR, spp=1, jitter=False)
+    data = to_mitsuba_dict(scene, attribution.geometry(scene), spp=1, jitter=False)
     image = np.array(mi.render(mi.load_dict(data), spp=1), dtype=np.float64)
     position, shape_index = image[..., :3], np.rint(image[..., 3]).astype(np.int64)
     ours = np.full(shape_index.shape, -1, dtype=np.int64)
@@ -171,7 +171,7 @@ def check_scene(scene: Scene, variant: str, reason: str = "", *, mitsuba_side: S
     ours = render(scene, outputs=("z", "sphere", "normal"))
 
     theirs_scene = scene if mitsuba_side is None else mitsuba_side
-    mi_scene = mi.load_dict(to_mitsuba_dict(theirs_scene, integrator=AOV_INTEGRATOR))
+    mi_scene = mi.load_dict(to_mitsuba_dict(theirs_scene, attribution.geometry(theirs_scene)))
     loaded = time.perf_counter()
 
     # 1. camera

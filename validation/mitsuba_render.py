@@ -1,8 +1,9 @@
 """Rendering our scenes in Mitsuba: load once, render many times, images in our units and orientation.
 
 An image comes back as ``reference.render(scene).image`` does: float64
-``(N, M, 3)``, output orientation, linear, times our dynamic-range scale,
-with our post steps applied (:func:`render_loaded`); :func:`render_raw` gives
+``(N, M, 3)``, output orientation, linear, times our dynamic-range scale (our
+code multiplies Mitsuba's film by it: the declarations' ``scaling``,
+:mod:`validation.attribution`), with our post steps applied (:func:`render_loaded`); :func:`render_raw` gives
 the film's every channel, unscaled (the ``moment`` integrator's variance).
 Loading does not compile the render kernel; the first render does.
 
@@ -20,7 +21,8 @@ from reference.post import apply_steps
 from reference.scene import Scene
 from reference.dynamic_range import dynamic_range_scale
 
-from . import all_lights
+from . import attribution
+from .attribution import Declaration
 from .mitsuba_scene import to_mitsuba_dict
 from .variant import use_variant
 
@@ -40,19 +42,18 @@ class LoadedDirect:
     spp: int
 
 
-def load_direct(scene: Scene, spp: int, jitter: bool, seed: int = 0, integrator: dict | None = None) -> LoadedDirect:
-    """Load ``scene`` into Mitsuba with the ``direct`` integrator (or ``integrator``).
+def load_direct(scene: Scene, spp: int, jitter: bool, seed: int = 0, integrator: dict | None = None,
+                declaration: Declaration | None = None) -> LoadedDirect:
+    """Load ``scene`` into Mitsuba as a check's ``declaration`` says (else with ``integrator``, else ``direct``).
 
     The variant must already be set (:func:`validation.variant.use_variant`).
     Loading does not compile the render kernel; the first :func:`render_loaded` does.
     """
     import mitsuba as mi
 
-    if integrator is None:
+    if declaration is None and integrator is None:
         integrator = {"type": "direct"}
-    elif all_lights.NAME in (integrator["type"], integrator.get("nested", {}).get("type")):
-        all_lights.register()
-    data = to_mitsuba_dict(scene, integrator=integrator, spp=spp, jitter=jitter, seed=seed)
+    data = to_mitsuba_dict(scene, declaration, integrator=integrator, spp=spp, jitter=jitter, seed=seed)
     scale = dynamic_range_scale(scene.render, len(scene.lights))
     return LoadedDirect(mi.load_dict(data), scale, scene.render.post, spp)
 
@@ -89,8 +90,9 @@ def render_direct(scene: Scene, *, spp: int, jitter: bool, seed: int = 0) -> np.
 
 
 def render_centres(scene: Scene) -> np.ndarray:
-    """Mitsuba's image at pixel centres with every light summed (:mod:`validation.all_lights`)."""
-    return render_loaded(load_direct(scene, 1, False, 0, integrator={"type": all_lights.NAME}), 0)
+    """Mitsuba's image at pixel centres with every light summed, as the pixel-centre comparison declares it
+    (:func:`validation.attribution.pixel_centres`: our :mod:`validation.all_lights`, the scene's own shadows)."""
+    return render_loaded(load_direct(scene, 1, False, 0, declaration=attribution.pixel_centres(scene)), 0)
 
 
 def mitsuba_renderer(scene, variant: str, jitter: bool = True):

@@ -33,7 +33,8 @@ import numpy as np
 
 from reference.scene import Scene, Sphere
 
-from . import phong_bsdf, point_no_falloff, stripes_texture
+from . import all_lights, attribution, phong_bsdf, point_no_falloff, stripes_texture
+from .attribution import Declaration
 
 #: Mitsuba's near-clip distance, relative to the scene's extent (hits closer are missed).
 NEAR_CLIP = 1e-6
@@ -85,14 +86,14 @@ def _rgb(value) -> dict:
     return {"type": "rgb", "value": [float(v) for v in value]}
 
 
-def albedo_texture(sphere: Sphere, weights, *, constant_as_rgb: bool = True, emission: bool = False) -> dict:
-    """``albedo_c(P) weight_c`` as a texture: a constant ``rgb`` (``constant_as_rgb``), or
-    :mod:`validation.stripes_texture` (which Python plugins receive as a texture object).
+def albedo_texture(sphere: Sphere, weights, *, emission: bool = False) -> dict:
+    """``albedo_c(P) weight_c`` as the texture :func:`validation.attribution.texture_of` chooses: Mitsuba's
+    constant ``rgb``, or our :mod:`validation.stripes_texture`.
 
     ``emission``: the texture is an emitter's radiance (in spectral variants an
     emission spectrum, as Mitsuba's parser makes of an emitter's ``rgb``).
     """
-    if constant_as_rgb and all(a.uniform for a in sphere.albedo):
+    if attribution.texture_of(sphere) == attribution.CONSTANT:
         return _rgb([a.peak * w for a, w in zip(sphere.albedo, weights)])
     texture = {"type": stripes_texture.NAME, **({"emission": True} if emission else {})}
     for c, entry, weight in zip(stripes_texture.CHANNELS, sphere.albedo, weights):
@@ -102,51 +103,67 @@ def albedo_texture(sphere: Sphere, weights, *, constant_as_rgb: bool = True, emi
     return texture
 
 
-def sphere_dict(sphere: Sphere, specular_exponent: float) -> dict:
-    """A sphere with its BSDF and, where it has ambient, its emission.
+def sphere_dict(sphere: Sphere, specular_exponent: float, *, gated: bool = True, shades: bool = True) -> dict:
+    """A sphere with its BSDF and, where it has ambient, its emission, each the part :mod:`validation.attribution`
+    chooses for it.
 
     Lambert-only spheres get Mitsuba's ``diffuse`` with ``reflectance =
-    albedo lambert``; spheres with a specular term the report's BSDF
-    (:mod:`validation.phong_bsdf`). Ambient is emission (report: "ambient
-    components (object-based) are identical to emissive components"): an
-    ``area`` emitter of radiance ``albedo ambient``.
+    albedo lambert``; spheres with a specular term our report's BSDF
+    (:mod:`validation.phong_bsdf`), its specular term gated by ``n.l > 0``
+    where ``gated`` (the reference with ``shadows = true``), else as the
+    report writes it. The albedo is Mitsuba's constant ``rgb`` where uniform,
+    else our :mod:`validation.stripes_texture`. Ambient is emission (report:
+    "ambient components (object-based) are identical to emissive components"):
+    an ``area`` emitter of radiance ``albedo ambient``. ``shades = False``: the
+    bare sphere (Mitsuba's default BSDF, never evaluated by the geometry check).
     """
-    shape = {"type": "sphere", "center": list(sphere.center), "radius": float(sphere.radius)}
-    if any(sphere.specular):
-        shape["bsdf"] = {"type": phong_bsdf.NAME, "albedo": albedo_texture(sphere, (1.0, 1.0, 1.0), constant_as_rgb=False),
+    shape = {"type": attribution.SPHERE.name, "center": list(sphere.center), "radius": float(sphere.radius)}
+    if not shades:
+        return shape
+    if attribution.bsdf_of(sphere) == attribution.PHONG:
+        shape["bsdf"] = {"type": phong_bsdf.NAME, "albedo": albedo_texture(sphere, (1.0, 1.0, 1.0)),
                          "lambert": _rgb(sphere.lambert), "specular": _rgb(sphere.specular),
-                         "exponent": float(specular_exponent)}
+                         "exponent": float(specular_exponent), "gated": bool(gated)}
     else:
-        shape["bsdf"] = {"type": "diffuse", "reflectance": albedo_texture(sphere, sphere.lambert)}
-    if any(sphere.ambient):
-        shape["emitter"] = {"type": "area", "radiance": albedo_texture(sphere, sphere.ambient, emission=True)}
+        shape["bsdf"] = {"type": attribution.DIFFUSE.name, "reflectance": albedo_texture(sphere, sphere.lambert)}
+    if attribution.ambient_of(sphere) is not None:
+        shape["emitter"] = {"type": attribution.AREA.name,
+                            "radiance": albedo_texture(sphere, sphere.ambient, emission=True)}
     return shape
 
 
 def light_dict(light) -> dict:
     """A light with ``E = pi L``: ``directional`` (travelling along ``-direction``) or the report's point."""
     strength = _rgb([math.pi * v for v in light.rgb])
-    if light.direction is not None:
-        return {"type": "directional", "direction": [-float(v) for v in light.direction], "irradiance": strength}
+    if attribution.emitter_of(light) == attribution.DIRECTIONAL:
+        return {"type": attribution.DIRECTIONAL.name, "direction": [-float(v) for v in light.direction],
+                "irradiance": strength}
     return {"type": point_no_falloff.NAME, "position": list(light.position), "intensity": strength}
 
 
 def register_plugins() -> None:
-    """Register the Python plugins this translation may use with the current variant."""
+    """Register the Python plugins this translation and the declarations may use with the current variant."""
+    all_lights.register()
     stripes_texture.register()
     phong_bsdf.register()
     point_no_falloff.register()
 
 
-def to_mitsuba_dict(scene: Scene, *, integrator: dict, spp: int = 1, jitter: bool = False, seed: int = 0) -> dict:
-    """The Mitsuba scene dictionary of ``scene`` (world space), rendered by ``integrator``.
+def to_mitsuba_dict(scene: Scene, declaration: Declaration | None = None, *, integrator: dict | None = None,
+                    spp: int = 1, jitter: bool = False, seed: int = 0) -> dict:
+    """The Mitsuba scene dictionary of ``scene`` (world space), built as a check's ``declaration`` says.
 
     Parameters
     ----------
     scene : reference.Scene
-        As loaded (camera pose and world-space spheres, lights, pattern axes).
+        As loaded (camera pose and world-space spheres, lights, pattern axes),
+        with the shadow setting the check compares.
+    declaration : validation.attribution.Declaration
+        The check's declaration: its integrator, and whether the spheres are
+        shaded (:attr:`~validation.attribution.Declaration.shades`).
     integrator : dict
-        The integrator's dictionary, e.g. ``{"type": "direct"}``.
+        Instead of a declaration, an integrator's dictionary (tests, the
+        probe), e.g. ``{"type": "direct"}``; the spheres are shaded.
     spp : int
         Samples per pixel; the ``stratified`` sampler rounds it up to a square.
     jitter : bool
@@ -163,6 +180,9 @@ def to_mitsuba_dict(scene: Scene, *, integrator: dict, spp: int = 1, jitter: boo
         and dynamic-range scale are not in it (image operations, applied by
         the caller).
     """
+    if declaration is not None:
+        integrator = declaration.integrator_dict() or {"type": attribution.AOV.name}
+    shades = declaration is None or declaration.shades
     register_plugins()
     n, m = scene.camera.resolution
     extent = scene_extent(scene)
@@ -170,7 +190,7 @@ def to_mitsuba_dict(scene: Scene, *, integrator: dict, spp: int = 1, jitter: boo
         "type": "scene",
         "integrator": integrator,
         "sensor": {
-            "type": "perspective",
+            "type": attribution.PERSPECTIVE.name,
             "fov": fov_degrees(scene),
             "fov_axis": "x",
             "near_clip": NEAR_CLIP * extent,
@@ -182,7 +202,8 @@ def to_mitsuba_dict(scene: Scene, *, integrator: dict, spp: int = 1, jitter: boo
         },
     }
     for index, sphere in enumerate(scene.spheres):
-        data[sphere_id(index)] = sphere_dict(sphere, scene.camera.specular_exponent)
-    for index, light in enumerate(scene.lights):
+        data[sphere_id(index)] = sphere_dict(sphere, scene.camera.specular_exponent, gated=scene.render.shadows,
+                                             shades=shades)
+    for index, light in enumerate(scene.lights if shades else ()):
         data[f"light_{index:04d}"] = light_dict(light)
     return data

@@ -11,12 +11,18 @@ foreshortening, and its lights are scaled so that a ``diffuse`` BSDF
     eval(wi, wo) = albedo(si) (lambert cos(wo) + specular max(0, wi.R(wo))^k) / pi
 
 in the local shading frame (``n = (0, 0, 1)``, ``wi`` toward the camera, ``wo``
-toward the light, ``R(wo) = (-wo.x, -wo.y, wo.z)``), and 0 where ``wo`` or
-``wi`` is below the surface (a light behind the surface is blocked by the
-sphere itself, as in ``shadows = true``). This function necessarily contains the
-report's formula; everything around it (camera, intersection, light
-sampling, shadow rays, the integrator) is Mitsuba's. Spheres without a
-specular term use Mitsuba's built-in ``diffuse`` instead, with no code of ours.
+toward the light, ``R(wo) = (-wo.x, -wo.y, wo.z)``), 0 where ``wi`` is below the
+surface, and, with ``gated = true``, 0 where ``wo`` is (the reference with
+``shadows = true``: "a light counts at P only where n.l > 0"). With
+``gated = false`` the specular term is the report's as written, not gated by
+``n.l`` (a light behind a sphere lights its rim; README, "Choices"), and the
+Lambert term is ``lambert max(0, cos(wo))``. This BSDF is ours: it contains the
+report's formula, so where it shades a sphere, Mitsuba checks what surrounds it
+(camera, intersection, light sampling, shadow rays), not the formula.
+Which integrator calls it is each check's declaration
+(:mod:`validation.attribution`): Mitsuba's ``direct``, or our
+:mod:`validation.all_lights`. Spheres without a specular term use Mitsuba's
+built-in ``diffuse`` instead, with no code of ours.
 The weights ``lambert`` and ``specular`` are Mitsuba ``srgb`` textures, so that in
 spectral variants they are spectra (a grey weight upsamples to a flat one) and the
 product is taken per wavelength.
@@ -44,7 +50,7 @@ def register() -> None:
         return mi.load_dict({"type": "srgb", "color": [float(v) for v in rgb], "unbounded": True})
 
     class LambertPhong(mi.BSDF):
-        """Parameters: ``albedo`` (texture), ``lambert`` and ``specular`` (RGB), ``exponent`` (k)."""
+        """Parameters: ``albedo`` (texture), ``lambert`` and ``specular`` (RGB), ``exponent`` (k), ``gated``."""
 
         def __init__(self, props):
             mi.BSDF.__init__(self, props)
@@ -53,6 +59,7 @@ def register() -> None:
             self.lambert = _weight(props.get("lambert", [1.0, 1.0, 1.0]))
             self.specular = _weight(props.get("specular", [0.0, 0.0, 0.0]))
             self.exponent = float(props.get("exponent", 20.0))
+            self.gated = bool(props.get("gated", True))
             flags = mi.BSDFFlags.GlossyReflection | mi.BSDFFlags.FrontSide
             self.m_components = [flags]
             self.m_flags = flags
@@ -63,8 +70,10 @@ def register() -> None:
             theta_c = dr.dot(si.wi, reflected)
             specular = dr.power(dr.maximum(0.0, theta_c), self.exponent)
             lambert, specular_weight = self.lambert.eval(si, active), self.specular.eval(si, active)
-            value = self.albedo.eval(si, active) * (lambert * cos_o + specular_weight * specular) * dr.inv_pi
-            return dr.select(active & (cos_i > 0) & (cos_o > 0), value, 0.0)
+            terms = lambert * dr.maximum(0.0, cos_o) + specular_weight * specular
+            value = self.albedo.eval(si, active) * terms * dr.inv_pi
+            lit = (cos_o > 0) if self.gated else True
+            return dr.select(active & (cos_i > 0) & lit, value, 0.0)
 
         def pdf(self, ctx, si, wo, active=True):
             cos_i, cos_o = mi.Frame3f.cos_theta(si.wi), mi.Frame3f.cos_theta(wo)
@@ -91,6 +100,6 @@ def register() -> None:
 
         def to_string(self):
             return (f"LambertPhong[lambert={self.lambert}, specular={self.specular}, "
-                    f"exponent={self.exponent}]")
+                    f"exponent={self.exponent}, gated={self.gated}]")
 
     mi.register_bsdf(NAME, LambertPhong)

@@ -11,9 +11,9 @@ Two comparisons on every pixel of every scene Mitsuba can express:
    Mitsuba's ray offsets: :func:`explain`), else it is *unexplained* and fails
    the scene;
 2. **statistical**, over whole pixels: Mitsuba with jittered samples (its
-   built-in ``direct``, or :mod:`validation.all_lights` where several lights
-   would make ``direct``'s one-light sampling too noisy:
-   :func:`statistical_integrator`), wrapped in ``moment`` for the per-pixel
+   built-in ``direct``, or our :mod:`validation.all_lights` where ``direct``
+   cannot render the scene's image with the power asked:
+   :func:`validation.attribution.ztest`), wrapped in ``moment`` for the per-pixel
    variance, against our render with ``samples = S`` (a pixel-area average),
    judged as Mitsuba's own ``src/render/tests/test_renders.py`` judges renders:
    a per-pixel Z-test in XYZ, Sidak-corrected significance, passing when the
@@ -24,15 +24,27 @@ Two comparisons on every pixel of every scene Mitsuba can express:
    control), a constant image is compared exactly, and a test without the
    power to see 2 % is "not tested", never a pass.
 
-What is compared is our scene with ``shadows = true`` (Mitsuba always traces
-shadow rays; the number of pixels this changes is reported) and without post
-steps (image operations after the render, not rendering). A sphere that
-contains the camera cannot be expressed: Mitsuba sees its inside wall, which
-the report culls. The Lambert-only spheres are shaded by Mitsuba's built-in
-``diffuse``, with no code of ours; spheres with a specular term by
-:mod:`validation.phong_bsdf`, which necessarily contains the report's formula;
-albedo patterns by :mod:`validation.stripes_texture` and point lights by
-:mod:`validation.point_no_falloff`.
+What is compared is our scene without post steps (image operations after
+the render, not rendering), with its own shadow setting wherever the
+comparison can express it: at pixel centres always (our
+:mod:`validation.all_lights` traces shadow rays only where the scene has
+shadows, and our BSDF's specular term is the report's, ungated by ``n.l``,
+where it has none); in the z-test where the integrator is ours. Shadows are
+forced on only where the z-test uses Mitsuba's ``direct``, which always traces
+shadow rays: :func:`validation.attribution.ztest` chooses ``direct`` only
+where that changes no pixel centre of our render (``shadow_pixels_changed``
+counts them). A sphere that contains the camera cannot be expressed: Mitsuba
+sees its inside wall, which the report culls.
+
+Who computes what is each comparison's declaration
+(:func:`validation.attribution.pixel_centres`, :func:`validation.attribution.ztest`),
+which builds its Mitsuba scene and is recorded per scene (``attribution``):
+Mitsuba's camera, intersection and shadow rays everywhere; its ``diffuse``
+BSDF for Lambert-only spheres, our :mod:`validation.phong_bsdf` (the report's
+formula) for spheres with a specular term; our :mod:`validation.stripes_texture`
+for striped albedo, our :mod:`validation.point_no_falloff` for point lights;
+our :mod:`validation.all_lights` integrator at pixel centres; our
+dynamic-range scale on Mitsuba's film.
 """
 
 from __future__ import annotations
@@ -50,14 +62,14 @@ from reference.render import render
 from reference.scene import Scene
 from reference.dynamic_range import dynamic_range_scale
 
-from . import all_lights
+from . import attribution
 from .bounds import SAFETY_FACTOR, Roundoff, at_sphere, margins, segment_margins
 from .mitsuba_render import load_direct, render_centres, render_raw
 from .mitsuba_scene import to_mitsuba_dict
 from .mitsuba_trace import trace_front
 from .perceptual import perceptual
 from .rays import contains_camera, primary_rays
-from .records import FLAG, LIST, NUMBER, TEXT, Field, Schema, write_text
+from .records import FLAG, LIST, NUMBER, OBJECT, TEXT, Field, Schema, write_text
 from .runner import RUN_FIELDS, run_checks
 from .timing import timed
 from .variant import describe_libllvm, loaded_libllvm
@@ -71,9 +83,11 @@ OUR_SAMPLES = 16
 # --- what is compared ----------------------------------------------------------------------------
 
 
-def comparable(scene: Scene, samples: int = 1) -> Scene:
-    """``scene`` with ``shadows = true``, no post steps, ``samples = S``: what Mitsuba renders."""
-    return replace(scene, render=replace(scene.render, shadows=True, post=(), samples=samples))
+def comparable(scene: Scene, samples: int = 1, shadows_forced: bool = False) -> Scene:
+    """``scene`` without post steps, ``samples = S``, and its own shadows, or shadows on where ``shadows_forced``
+    (a check whose Mitsuba integrator, ``direct``, always traces shadow rays)."""
+    shadows = True if shadows_forced else scene.render.shadows
+    return replace(scene, render=replace(scene.render, shadows=shadows, post=(), samples=samples))
 
 
 def inexpressible(scene: Scene) -> str:
@@ -85,24 +99,9 @@ def inexpressible(scene: Scene) -> str:
     return ""
 
 
-def statistical_integrator(scene: Scene) -> tuple[dict, str]:
-    """The integrator of the Z-test, wrapped in ``moment``, and a note when it is not ``direct``.
-
-    Mitsuba's ``direct`` picks one light per sample, so with several lights
-    its variance is that of the choice, and a 1 % bias needs tens of thousands
-    of samples; it also samples ambient spheres as area lights, so their
-    emission lights the other spheres (physically right, not the report's
-    model). Scenes with more than one light, or with ambient and more than one
-    sphere, therefore use :mod:`validation.all_lights` (every light at each
-    sample), jittered; the others Mitsuba's own ``direct``.
-    """
-    if len(scene.spheres) > 1 and any(any(s.ambient) for s in scene.spheres):
-        return ({"type": "moment", "nested": {"type": all_lights.NAME}},
-                "all_lights (direct would let ambient emission light the other spheres)")
-    if len(scene.lights) > 1:
-        return ({"type": "moment", "nested": {"type": all_lights.NAME}},
-                "all_lights (direct picks one light per sample: a 1 % bias would need far more samples)")
-    return {"type": "moment", "nested": {"type": "direct"}}, ""
+def forces_shadows(declaration: attribution.Declaration) -> bool:
+    """Whether a declaration's integrator renders with shadows on whatever the scene says (Mitsuba's ``direct``)."""
+    return declaration.integrator == attribution.DIRECT
 
 
 #: The statistical check's pilot render (samples per pixel); the fewest and the most samples it may
@@ -124,7 +123,8 @@ def moments(loaded, seed: int, variant: str):
 
 
 def statistical_check(base: Scene, reference_rgb: np.ndarray, variant: str, *, max_spp: int = MAX_SPP,
-                      pilot_spp: int = PILOT_SPP, seed: int = 0) -> tuple[dict, dict]:
+                      pilot_spp: int = PILOT_SPP, seed: int = 0,
+                      declaration: attribution.Declaration | None = None) -> tuple[dict, dict]:
     """Comparison 2: a pilot, the sample count its variance asks for, the Z-test, its power and its control.
 
     A constant ``reference_rgb`` (all zero, say) is compared with the pilot's
@@ -136,12 +136,14 @@ def statistical_check(base: Scene, reference_rgb: np.ndarray, variant: str, *, m
     another seed, is tested, and its own variance gives the reported
     ``min_detectable_bias``. Where that exceeds the negative control's 2 %
     the check has no power: ``statistical_status`` is ``"not tested"``.
-    Returns the record's fields and the images of a failing test.
+    ``declaration``: the z-test's (:func:`validation.attribution.ztest` of
+    ``base`` if not given). Returns the record's fields and the images of a failing test.
     """
-    integrator, note = statistical_integrator(base)
-    pilot = load_direct(base, pilot_spp, True, seed + 1, integrator=integrator)
+    declaration = declaration or attribution.ztest(base)
+    note = dict(declaration.notes).get("integrator", "")
+    pilot = load_direct(base, pilot_spp, True, seed + 1, declaration=declaration)
     pilot_mean, pilot_variance, pilot_rgb, pilot_timing = moments(pilot, seed + 1, variant)
-    fields = {"statistical_integrator": integrator["nested"]["type"], "statistical_note": note,
+    fields = {"statistical_integrator": declaration.integrator.name, "statistical_note": note,
               "pilot_spp": int(pilot_spp), "ztest_power": POWER, "target_bias": TARGET_BIAS,
               "pilot_seconds": pilot_timing.wall}
     alpha = sidak_alpha(reference_rgb.shape[0] * reference_rgb.shape[1])
@@ -161,7 +163,7 @@ def statistical_check(base: Scene, reference_rgb: np.ndarray, variant: str, *, m
     reference_xyz = to_xyz(reference_rgb)
     spp = samples_for_power(pilot_variance, pilot_spp, reference_xyz, alpha, min(MIN_SPP, max_spp), max_spp,
                             AIMED_BIAS)
-    loaded = load_direct(base, spp, True, seed, integrator=integrator)
+    loaded = load_direct(base, spp, True, seed, declaration=declaration)
     mean_xyz, variance_xyz, mean_rgb, z_timing = moments(loaded, seed, variant)
     p_value = ztest(mean_xyz, variance_xyz, spp, reference_xyz)
     fraction = pass_fraction(p_value, alpha)
@@ -252,7 +254,7 @@ def normal_discrepancy(scene: Scene, mitsuba_side: Scene | None = None) -> Discr
     if not scene.spheres:
         return Discrepancy(ours.sphere, ours.sphere, np.zeros(ours.sphere.shape))
     theirs_scene = scene if mitsuba_side is None else mitsuba_side
-    mi_scene = mi.load_dict(to_mitsuba_dict(theirs_scene, integrator={"type": "aov", "aovs": "n:sh_normal"}))
+    mi_scene = mi.load_dict(to_mitsuba_dict(theirs_scene, attribution.geometry(theirs_scene)))
     hits = trace_front(mi, mi_scene, rays.origin, rays.direction.reshape(-1, 3))
     n, m = ours.sphere.shape
     mitsuba_sphere = hits.index.reshape(n, m)
@@ -416,7 +418,12 @@ def compare_centres(scene: Scene, variant: str, ours: np.ndarray, theirs: np.nda
 SCHEMA = Schema("one scene of raycast validate shading --json", RUN_FIELDS + (
     Field("expressible", FLAG, "whether Mitsuba can render the scene as the report does (here: true)"),
     Field("pixels", NUMBER, "pixels compared, N M"),
-    Field("shadow_pixels_changed", NUMBER, "pixels that shadows = true changes in our render of the scene"),
+    Field("shadows_compared", TEXT, "comparison 1: the scene's own shadow setting, on or off"),
+    Field("ztest_shadows", TEXT, "comparison 2: the shadows compared, the scene's own or forced on (and why)"),
+    Field("shadow_pixels_changed", NUMBER, "pixels that forcing shadows on changes in our pixel-centre render "
+          "(0: the scene's own shadows compared)"),
+    Field("attribution", OBJECT, "per comparison (pixel centres, z-test), per component, the parts that computed "
+          "it: Mitsuba's or ours (validation.attribution)"),
     Field("deterministic_max_abs_error", NUMBER, "comparison 1: largest absolute error, linear units"),
     Field("deterministic_mean_abs_error", NUMBER, "comparison 1: mean absolute error"),
     Field("deterministic_max_abs_error_per_channel", LIST, "comparison 1: largest absolute error per channel, RGB"),
@@ -487,13 +494,15 @@ def check_scene(scene: Scene, variant: str, reason: str = "", *, max_spp: int = 
         return ShadingCheck(NOT_EXPRESSIBLE_SCHEMA.check({
             "variant": variant, "variant_reason": reason, "libllvm": loaded_libllvm(), "expressible": False,
             "why_not": why_not, "passed": None, "seconds": time.perf_counter() - start}), {})
-    base = comparable(scene)
+    centres_declaration, z_declaration = attribution.pixel_centres(scene), attribution.ztest(scene)
+    forced = forces_shadows(z_declaration)
+    base, z_base = comparable(scene), comparable(scene, 1, forced)
     ours = render(base, outputs=("image",)).image
-    if scene.render.shadows:
-        shadows_changed = 0  # the scene as given is the scene compared
+    if forced and not scene.render.shadows:
+        with_shadows = render(z_base, outputs=("image",)).image
+        shadows_changed = int(np.count_nonzero(np.any(with_shadows != ours, axis=-1)))
     else:
-        as_given = render(replace(base, render=replace(base.render, shadows=False)), outputs=("image",)).image
-        shadows_changed = int(np.count_nonzero(np.any(as_given != ours, axis=-1)))
+        shadows_changed = 0  # the scene's own shadows are compared
 
     # 1. deterministic, at pixel centres
     theirs, centre_timing = timed(variant, render_centres, base)
@@ -502,9 +511,9 @@ def check_scene(scene: Scene, variant: str, reason: str = "", *, max_spp: int = 
     inner = ~np.isin(codes, list(CAUSES))
 
     # 2. statistical, over whole pixels
-    reference_rgb = render(comparable(scene, our_samples), outputs=("image",)).image
-    statistical, z_images = statistical_check(base, reference_rgb, variant, max_spp=max_spp, pilot_spp=pilot_spp,
-                                              seed=seed)
+    reference_rgb = render(comparable(scene, our_samples, forced), outputs=("image",)).image
+    statistical, z_images = statistical_check(z_base, reference_rgb, variant, max_spp=max_spp, pilot_spp=pilot_spp,
+                                              seed=seed, declaration=z_declaration)
     delta_e, flip_mean = perceptual(ours, theirs)
 
     summary = {
@@ -513,7 +522,11 @@ def check_scene(scene: Scene, variant: str, reason: str = "", *, max_spp: int = 
         "libllvm": loaded_libllvm(),
         "expressible": True,
         "pixels": int(ours.shape[0] * ours.shape[1]),
+        "shadows_compared": "on" if base.render.shadows else "off",
+        "ztest_shadows": z_declaration.shadows if forced else ("on" if scene.render.shadows else "off"),
         "shadow_pixels_changed": shadows_changed,
+        "attribution": {d.check: {k: [str(p) for p in v] for k, v in attribution.uses(d, scene).items()}
+                        for d in (centres_declaration, z_declaration)},
         "deterministic_max_abs_error": float(error.max(initial=0.0)),
         "deterministic_mean_abs_error": float(error.mean()),
         "deterministic_max_abs_error_per_channel": [float(v) for v in error.reshape(-1, 3).max(axis=0)],
@@ -587,9 +600,11 @@ def write_markdown(folder: Path, results: dict[str, ShadingCheck], variant: str,
         f"a {100 * AIMED_BIAS:g} % bias at power {POWER}; {OUR_SAMPLES} x {OUR_SAMPLES} samples in ours; Z-test at "
         f"significance {SIGNIFICANCE} (Sidak-corrected), pass when at least {REQUIRED_FRACTION} of the pixels pass; "
         f"negative control: ours x {NEGATIVE_CONTROL_SCALE}; a constant image is compared exactly.",
-        "Lambert-only spheres use Mitsuba's `diffuse` BSDF; specular spheres the Python BSDF "
-        "`validation/phong_bsdf.py`, which contains the report's formula. Compared with shadows on "
-        "(Mitsuba traces shadow rays) and without post steps. A pixel beyond the bound is explained only by a "
+        "Who computes what: `validation/attribution.py` (the table of the README and paper). Lambert-only spheres "
+        "use Mitsuba's `diffuse` BSDF; spheres with a specular term our BSDF `validation/phong_bsdf.py`, which "
+        "contains the report's formula; pixel centres are rendered by our `validation/all_lights.py`. Compared "
+        "without post steps, with each scene's own shadows except where the z-test uses Mitsuba's `direct` "
+        "(shadows on; chosen only where that changes no pixel). A pixel beyond the bound is explained only by a "
         "quantity within its own bound (`validation/shading.py: explain`).", "",
         "| scene | max abs error | mean abs error | beyond bound (explained) | unexplained | spp | Z-test pass / "
         "required | min detectable bias | ours x 1.02 | mean ΔE2000 | mean FLIP | result |",

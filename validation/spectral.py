@@ -26,8 +26,8 @@ Both images are sampled on the same points: ours with ``samples = S`` (an
 ``S x S`` grid of stratum centres per pixel), Mitsuba's with the ``stratified``
 sampler without jitter and ``S²`` samples (the same centres, each with its own
 stratified wavelength sample), every light summed at each point
-(:mod:`validation.all_lights`), shadows on and post steps off, as in the shading
-validation. So the images differ by the colour model and by Mitsuba's
+(our :mod:`validation.all_lights`), shadows on and post steps off in both
+(:func:`validation.attribution.spectral`). So the images differ by the colour model and by Mitsuba's
 wavelength sampling only, which the white control bounds.
 
 Both are converted to CIE Lab (D65) by colour-science
@@ -84,7 +84,7 @@ from reference.render import render
 from reference.scene import Light, Scene, Sphere
 from reference.scenefile import load_scene, scene_from_dict
 
-from . import all_lights
+from . import attribution
 from .measure import describe, machine
 from .mitsuba_render import load_direct, render_raw
 from .perceptual import colour_science, delta_e2000, srgb_to_lab
@@ -268,7 +268,7 @@ def render_spectral(scene: Scene, passes: int = PASSES) -> SpectralImage:
     samples per pixel.
     """
     spp = scene.render.samples ** 2
-    loaded = load_direct(scene, spp, jitter=False, integrator={"type": "moment", "nested": {"type": all_lights.NAME}})
+    loaded = load_direct(scene, spp, jitter=False, declaration=attribution.spectral(scene))
     raw = np.mean([render_raw(loaded, seed) for seed in range(passes)], axis=0)
     xyz = raw[..., 3:6] * loaded.scale
     return SpectralImage(raw[..., :3] * loaded.scale, xyz,
