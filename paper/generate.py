@@ -89,7 +89,7 @@ PARTS = {
                                        "stability_sweep.png"),
                       folder_option="--report", folder="stability",
                       copies=(("stability_sweep.png", "stability/stability_z_error.png"),)),
-    "bench": Part(("bench",), ("bench.md", "bench_throughput.md", "bench_targets.md", "bench_scaling.md",
+    "bench": Part(("bench",), ("bench.md", "bench_summary.md", "bench_equal_work.md", "bench_throughput.md", "bench_targets.md", "bench_scaling.md",
                                "throughput.png")),
     "spectral": Part(("spectral",), ("spectral_summary.md", "spectral.md"), SPECTRAL_SCENES),
 }
@@ -217,6 +217,17 @@ def read_part(part: str, data: Path) -> object:
     return records.bench_rows(raw, source)
 
 
+def bench_purposes(scenes: object, root: Path = ROOT) -> dict[str, str]:
+    """What each benchmark scene is for (its file's opening comment), by its name in ``raycast bench``."""
+    purposes = {}
+    for name, path in (scenes.items() if isinstance(scenes, dict) else ()):
+        try:
+            purposes[name] = sentences.purpose(opening_comment(read_text(root / path)))
+        except (SceneError, TypeError):
+            continue
+    return purposes
+
+
 def part_files(part: str, rows: object, data: Path) -> dict[str, object]:
     """``part``'s generated files: name -> Markdown text, or a function that draws or copies the file."""
     copies = {name: (lambda path, source=data / source: copy_file(source, path))
@@ -251,13 +262,47 @@ def part_files(part: str, rows: object, data: Path) -> dict[str, object]:
         return {"spectral_summary.md": sentences.spectral_paragraph(rows), "spectral.md": tables.spectral_table(rows)}
     if part == "bench":
         return {
-            "bench.md": sentences.bench_paragraph(rows),
+            "bench.md": sentences.bench_paragraph(rows, bench_purposes(rows["scenes"])),
+            "bench_summary.md": sentences.bench_summary(rows),
+            "bench_equal_work.md": tables.equal_work_table(rows, bench_purposes(rows["scenes"])),
             "bench_throughput.md": tables.throughput_table(rows),
             "bench_targets.md": tables.targets_table(rows),
             "bench_scaling.md": tables.scaling_tables(rows["scaling"]),
             "throughput.png": lambda path: plots.throughput_plot(rows, path),
         }
     return copies
+
+
+#: The scene files each check's attribution is counted over (validation.attribution.CHECKS).
+ATTRIBUTION_SCENES = {"geometry": VALIDATION_SCENES, "pixel centres": VALIDATION_SCENES, "z-test": VALIDATION_SCENES,
+                      "spectral": SPECTRAL_SCENES, "bench (equal work)": ("figures/scenes/fig01_*.toml",
+                                                                          "validation/bench_scenes/*.toml"),
+                      "bench (`direct`)": ("figures/scenes/fig01_*.toml",)}
+
+
+def attribution_rows(root: Path = ROOT) -> list[dict]:
+    """:func:`validation.attribution.table_rows` per check, over the scene files that check runs on."""
+    from reference.scenefile import load_scene
+    from validation import attribution
+    from validation.shading import inexpressible
+
+    rows = []
+    for check, globs in ATTRIBUTION_SCENES.items():
+        scenes = {}
+        for name, path in scene_names(scene_files(globs, root)).items():
+            try:
+                scenes[name] = load_scene(root / path)
+            except SceneError:  # a file that cannot be read is counted nowhere
+                continue
+        if check in ("pixel centres", "z-test"):  # a scene the shading check cannot express is not compared
+            scenes = {name: scene for name, scene in scenes.items() if not inexpressible(scene)}
+        rows += attribution.table_rows(scenes, {check: attribution.CHECKS[check]})
+    return rows
+
+
+def code_files(root: Path = ROOT) -> dict[str, object]:
+    """The generated files made from the code and the scene files, not from a command's JSON."""
+    return {"attribution.md": tables.attribution_table(attribution_rows(root))}
 
 
 def not_measured(part: str) -> dict[str, object]:
@@ -274,7 +319,7 @@ def generated_files(data: Path, partial: bool = False, failed: frozenset | set =
     (``failed``: its older files are not shown), gets :func:`not_measured` stand-ins;
     without, a missing file is an error. A malformed file is an error either way.
     """
-    files = {}
+    files = code_files()
     for part in PARTS:
         if partial and (part in failed or not all(path.is_file() for path in inputs(part, data))):
             files.update(not_measured(part))

@@ -49,7 +49,8 @@ THROUGHPUT_FIELDS = bench.THROUGHPUT.pick("scene", "renderer", "variant", "devic
                                           "seconds", "seconds_spread", "rays_per_second", "reference_speedup",
                                           "reference_speedup_spread", "speedup_over_mitsuba",
                                           "speedup_over_mitsuba_spread", "max_abs_difference_to_mitsuba",
-                                          "max_abs_difference_to_reference", "cold_compile_seconds", "rounds")
+                                          "max_abs_difference_to_reference", "cold_compile_seconds", "rounds",
+                                          "camera_rays", "shadow_rays", "other_rays", "first_call_seconds")
 TARGET_FIELDS = bench.TARGET.pick("name", "value", "target", "status")
 
 #: Fields the paper also shows written as text (a hand-made target such as ">= 2x"), besides their kind.
@@ -310,6 +311,8 @@ def bench_rows(data: object, source: str) -> dict:
         "throughput": record_list(data, "throughput", THROUGHPUT_FIELDS, source),
         "targets": record_list(data, "targets", TARGET_FIELDS, source),
         "scaling": top_field(data, "scaling", source),
+        "resolution": top_field(data, "resolution", source),
+        "scenes": top_field(data, "scenes", source),
     }
 
 

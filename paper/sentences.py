@@ -240,27 +240,48 @@ def equal_error_paragraph(convergence: dict) -> str:
     return "At equal error, " + "; ".join(parts) + ".\n"
 
 
-def bench_paragraph(bench: dict) -> str:
-    """The equal-work ratios with their spread, how many targets the benchmark met, which fell short, the machine."""
+def _span(values) -> str:
+    """The smallest and largest of ``values``, as one number where they agree."""
+    low, high = min(values), max(values)
+    return number_text(low) if number_text(low) == number_text(high) else f"{number_text(low)}–{number_text(high)}"
+
+
+def bench_paragraph(bench: dict, purposes: dict[str, str] | None = None) -> str:
+    """What equal work means, the rays each side traces, the resolution and scenes, the equal-work ratios with
+    their spread, the drjit backend's warm ratios and cold compile, the targets, and the machine."""
+    purposes = purposes or {}
+    rows = bench["throughput"]
+    side = bench["resolution"]
+    equal = [r for r in rows if r["equal_work"]]
+    mitsuba = {r["scene"]: r for r in equal if r["renderer"] == "mitsuba"}
+    numpy = {r["scene"]: r for r in equal if r["renderer"] == "reference" and r["variant"] == "numpy float64"}
+    scenes = [name for name in bench["scenes"] if name in mitsuba and name in numpy]
+    named = ", ".join(f"`{name}`" + (f" ({purposes[name]})" if purposes.get(name) else "") for name in scenes)
+    pixels = {r["camera_rays"] for r in equal}
+    size = f"{number_text(side)} × {number_text(side)}" if pixels == {side * side} else f"{number_text(side)}-pixel"
+    text = (f"The benchmark renders {size} images at one sample per pixel of {named}. Equal work means the same "
+            "image, every light at each pixel centre with shadows, not the same rays: Mitsuba's row runs our "
+            "`all_lights` integrator, which traces a shadow ray for every hit and light, where the reference "
+            "traces one only where n·l > 0 (" + "; ".join(
+                f"`{name}`: {number_text(numpy[name]['shadow_rays'])} against {number_text(mitsuba[name]['shadow_rays'])}, "
+                f"{number_text(100 * (mitsuba[name]['shadow_rays'] / numpy[name]['shadow_rays'] - 1), 2)} % more"
+                for name in scenes if numpy[name]["shadow_rays"]) + "). ")
+    text += ("On equal work Mitsuba takes " + "; ".join(
+        f"{number_text(mitsuba[name]['reference_speedup'])} of the NumPy backend's time on `{name}` (from "
+        f"{number_text((mitsuba[name]['reference_speedup_spread'] or (None, None))[0])} to "
+        f"{number_text((mitsuba[name]['reference_speedup_spread'] or (None, None))[1])})" for name in scenes)
+        + f", over {_count(mitsuba[scenes[0]]['rounds'], 'interleaved round')}. " if scenes else "")
+    drjit = [r for r in rows if str(r["variant"]).startswith("drjit ") and r["speedup_over_mitsuba"] is not None]
+    if drjit:
+        cold = [r for r in drjit if r["cold_compile_seconds"] is not None and r["seconds"]]
+        text += (f"With its kernel cache warm, the drjit backend is {_span([r['speedup_over_mitsuba'] for r in drjit])} "
+                 "times as fast as Mitsuba")
+        text += (f"; with it empty, its compile alone takes "
+                 f"{_span([r['cold_compile_seconds'] / r['seconds'] for r in cold])} times one warm render "
+                 "(cold and warm times side by side in the table). " if cold else ". ")
     targets = bench["targets"]
     met = [t for t in targets if str(t["status"]).lower() in ("pass", "passed", "met", "ok")]
     short = [t for t in targets if t not in met]
-    text = ""
-    for row in bench["throughput"]:
-        if row["equal_work"] and row["renderer"] == "mitsuba" and row["reference_speedup"] is not None:
-            low, high = row["reference_speedup_spread"] or (None, None)
-            text += (f"On equal work (the same image: every light, shadow rays) on `{row['scene']}`, Mitsuba's "
-                     f"`{row['integrator']}` in `{row['variant']}` takes {number_text(row['reference_speedup'])} "
-                     f"times the NumPy backend's time in float64 (from {number_text(low)} to {number_text(high)} "
-                     f"over {_count(row['rounds'], 'interleaved round')}). ")
-    drjit = [row for row in bench["throughput"]
-             if str(row["variant"]).startswith("drjit ") and row["speedup_over_mitsuba"] is not None]
-    if drjit:
-        text += "The drjit backend is " + "; ".join(
-            f"{number_text(row['speedup_over_mitsuba'])} times as fast as Mitsuba's `all_lights` on "
-            f"`{row['scene']}` in {row['variant'].split()[-1]} on {row['device']} (from "
-            f"{number_text((row['speedup_over_mitsuba_spread'] or (None, None))[0])} to "
-            f"{number_text((row['speedup_over_mitsuba_spread'] or (None, None))[1])})" for row in drjit) + ". "
     text += f"The benchmark met {number_text(len(met))} of its {_count(len(targets), 'target')}"
     text += "." if not short else "; short: " + "; ".join(
         f"{t['name']} ({number_text(t['value'])}, required {required_text(t)})" for t in short) + "."
@@ -269,3 +290,34 @@ def bench_paragraph(bench: dict) -> str:
             + (f"; load average {number_text(after)} when the throughput rounds ended" if after is not None else "")
             + ".\n")
 
+
+def bench_summary(bench: dict) -> str:
+    """The paper's benchmark sentences: equal work and the rays each side traces, the resolution and scenes, the
+    equal-work ratios with their spread, and the drjit backend's warm ratios beside its cold compile."""
+    rows = bench["throughput"]
+    side = bench["resolution"]
+    equal = [r for r in rows if r["equal_work"]]
+    mitsuba = {r["scene"]: r for r in equal if r["renderer"] == "mitsuba"}
+    numpy = {r["scene"]: r for r in equal if r["renderer"] == "reference" and r["variant"] == "numpy float64"}
+    scenes = [name for name in bench["scenes"] if name in mitsuba and name in numpy]
+    if not scenes:
+        return "The benchmark has no equal-work rows.\n"
+    pixels = {r["camera_rays"] for r in equal}
+    size = f"{number_text(side)} × {number_text(side)}" if pixels == {side * side} else f"{number_text(side)}-pixel"
+    more = " and ".join(f"{number_text(100 * (mitsuba[n]['shadow_rays'] / numpy[n]['shadow_rays'] - 1), 2)} % "
+                        f"(`{n}`)" for n in scenes if numpy[n]["shadow_rays"])
+    ratios = " and ".join(f"{number_text(mitsuba[n]['reference_speedup'])} ("
+                          f"{_span(mitsuba[n]['reference_speedup_spread'] or [mitsuba[n]['reference_speedup']])})"
+                          for n in scenes)
+    text = (f"On {size} images of {' and '.join(f'`{n}`' for n in scenes)}, equal work means the same image, every "
+            "light at each pixel centre with shadows, not the same rays: Mitsuba's row runs our `all_lights`, which "
+            f"traces {more} more shadow rays than the reference. Mitsuba takes {ratios} of the NumPy backend's time, "
+            f"over {_count(mitsuba[scenes[0]]['rounds'], 'interleaved round')}.")
+    drjit = [r for r in rows if str(r["variant"]).startswith("drjit ") and r["speedup_over_mitsuba"] is not None]
+    cold = [r for r in drjit if r["cold_compile_seconds"] is not None and r["seconds"]]
+    if drjit:
+        text += (f" With a warm kernel cache the drjit backend is {_span([r['speedup_over_mitsuba'] for r in drjit])} "
+                 "times as fast as Mitsuba")
+        text += (f"; with an empty one its compile alone takes {_span([r['cold_compile_seconds'] / r['seconds'] for r in cold])} "
+                 "times a warm render." if cold else ".")
+    return text + "\n"

@@ -414,3 +414,51 @@ def _flat(value: object) -> object:
     if isinstance(value, dict):
         return ", ".join(f"{_title(k)}: {number_text(_flat(v))}" for k, v in value.items())
     return value
+
+
+def _parts_text(parts: list, scenes: int) -> str:
+    """One component's cell: each part with the share of scenes it is used on where not all, and the note."""
+    texts = []
+    note = ""
+    for part, count, note in parts:
+        texts.append(str(part) + ("" if count == scenes else f" ({number_text(count)} of {number_text(scenes)})"))
+    return "; ".join(texts) + (f" — {note}" if note else "")
+
+
+def attribution_table(rows: list[dict]) -> str:
+    """Who computes what (:func:`validation.attribution.table_rows`): per check, per component, Mitsuba's part or ours."""
+    from validation.attribution import COMPONENTS
+
+    header = ("Check", "Scenes", *COMPONENTS.values(), "Shadows compared")
+    body = [(row["check"], row["scenes"], *(_parts_text(row[key], row["scenes"]) for key in COMPONENTS),
+             row["shadows"]) for row in rows]
+    caption = ("Who computes what in each check against Mitsuba 3, generated from the declarations the checks build "
+               "their Mitsuba scenes from (`validation/attribution.py`): “Mitsuba” is a built-in plugin of Mitsuba "
+               "3, “ours” code of this project (a Python plugin run by Mitsuba, or our scaling of its film); where a "
+               "part serves only some of the check's scenes, on how many. Where ours computes a component, Mitsuba "
+               "checks only what surrounds it.")
+    return markdown_table(header, body, caption)
+
+
+def equal_work_table(bench: dict, purposes: dict[str, str] | None = None) -> str:
+    """The equal-work rows: rays each side traces, and warm and cold times side by side."""
+    header = ("Scene", "Renderer", "Variant", "Integrator", "Camera rays", "Shadow rays", "Other rays",
+              "Warm median (s)", "First call (s)", "Compile, empty cache (s)", "Cold: compile + warm (s)")
+    body = []
+    for r in bench["throughput"]:
+        if not r["equal_work"] or r["renderer"] not in ("reference", "mitsuba"):
+            continue
+        cold = None if r["cold_compile_seconds"] is None else r["cold_compile_seconds"] + r["seconds"]
+        body.append((f"`{r['scene']}`", r["renderer"], f"`{r['variant']}`", f"`{r['integrator']}`", r["camera_rays"],
+                     r["shadow_rays"], r["other_rays"], r["seconds"], r["first_call_seconds"],
+                     r["cold_compile_seconds"], cold))
+    from .sentences import machine_text
+
+    purposes = purposes or {}
+    scenes = "; ".join(f"`{name}`" + (f", {purposes[name]}" if purposes.get(name) else "") for name in bench["scenes"])
+    caption = (f"Equal work (the same image, every light at each pixel centre with shadows) at "
+               f"{number_text(bench['resolution'])} pixels on the longer side, one sample per pixel ({scenes}): the "
+               "rays each renderer traces, the median time with the kernel cache warm, the first call's time, and, "
+               "for the drjit backend, the compile with an empty kernel cache and that compile plus a warm render. "
+               f"Measured on {machine_text(bench['machine'])}.")
+    return markdown_table(header, body, caption)

@@ -115,7 +115,7 @@ def test_the_generated_paper_with_its_paragraphs_stays_within_1100_words():
 
 
 def test_every_include_is_a_file_the_generator_writes():
-    written = {name for spec in generate.PARTS.values() for name in spec.files}
+    written = {name for spec in generate.PARTS.values() for name in spec.files} | set(generate.code_files())
     included = build.include_paths(PAPER_MD.read_text(encoding="utf-8"))
     assert included, "the paper includes nothing"
     assert {Path(p).name for p in included} <= written
@@ -272,12 +272,24 @@ EXPECTED = [
                             "| 0.625 | 0.5–0.75 | 1 (1–1) | n/a | 2.00e-5 | n/a |"),
     ("bench_throughput.md", "| `fig1` | reference | `drjit float32` | drjit llvm | `report` | yes | 0.1 | 0.09–0.12 "
                             "| 1.25e8 | 0.2 | 0.18–0.24 | 3 (2.5–3.5) | 1.50e-5 | 6.00e-8 | 0.08 |"),
-    ("bench.md", "on `fig1`, Mitsuba's `all_lights` in `llvm_ad_rgb` takes 0.625 times the NumPy backend's time in "
-                 "float64 (from 0.5 to 0.75 over 7 interleaved rounds)"),
-    ("bench.md", "The drjit backend is 3 times as fast as Mitsuba's `all_lights` on `fig1` in float32 on drjit llvm "
-                 "(from 2.5 to 3.5)."),
+    ("bench.md", "On equal work Mitsuba takes 0.625 of the NumPy backend's time on `fig1` (from 0.5 to 0.75), over "
+                 "7 interleaved rounds."),
+    ("bench.md", "With its kernel cache warm, the drjit backend is 3 times as fast as Mitsuba; with it empty, its "
+                 "compile alone takes 0.8 times one warm render"),
     ("bench.md", "load average 1.5 when the throughput rounds ended"),
     ("bench_targets.md", "| `fig1_1024_reference_over_scalar_rgb` | 5 | >= 2 | pass |"),
+    # 1250 shadow rays of Mitsuba's all_lights against the reference's 1000; drjit's compile 0.08 over its 0.1 s
+    ("bench_summary.md", "On 64 × 64 images of `fig1`, equal work means the same image, every light at each pixel "
+                         "centre with shadows, not the same rays: Mitsuba's row runs our `all_lights`, which traces "
+                         "25 % (`fig1`) more shadow rays than the reference. Mitsuba takes 0.625 (0.5–0.75) of the "
+                         "NumPy backend's time, over 7 interleaved rounds. With a warm kernel cache the drjit backend "
+                         "is 3 times as fast as Mitsuba; with an empty one its compile alone takes 0.8 times a warm "
+                         "render.\n"),
+    ("bench_equal_work.md", "| `fig1` | reference | `drjit float32` | `report` | 4096 | 1000 | 0 | 0.1 | 0.3 | 0.08 "
+                            "| 0.18 |"),
+    ("bench_equal_work.md", "| `fig1` | mitsuba | `llvm_ad_rgb` | `all_lights` | 4096 | 1250 | 0 | 0.3 | 0.9 | n/a "
+                            "| n/a |"),
+    ("bench.md", "(`fig1`: 1000 against 1250, 25 % more)"),
     ("bench_scaling.md", "| resolution | seconds | peak memory (MiB) |"),
     ("bench_scaling.md", "| 4096 | 2.6 | 1,434 |"),  # 1503238553.6 bytes
     ("spectral.md", "| `fig07_synthetic` | 800 | 7.5 | 15 | 16 | 10.5 | 1 / 2 | 2.5 |"),
