@@ -246,19 +246,26 @@ def _span(values) -> str:
     return number_text(low) if number_text(low) == number_text(high) else f"{number_text(low)}–{number_text(high)}"
 
 
+def _equal_work(bench: dict) -> tuple[list[str], dict, dict, str]:
+    """The scenes with equal-work rows of Mitsuba and of the NumPy backend (float64), those rows by scene, and
+    the image size in words."""
+    equal = [r for r in bench["throughput"] if r["equal_work"]]
+    mitsuba = {r["scene"]: r for r in equal if r["renderer"] == "mitsuba"}
+    numpy = {r["scene"]: r for r in equal if r["renderer"] == "reference" and r["variant"] == "numpy float64"}
+    scenes = [name for name in bench["scenes"] if name in mitsuba and name in numpy]
+    side = bench["resolution"]
+    square = {r["camera_rays"] for r in equal} == {side * side}
+    return scenes, mitsuba, numpy, (f"{number_text(side)} × {number_text(side)}" if square
+                                    else f"{number_text(side)}-pixel")
+
+
 def bench_paragraph(bench: dict, purposes: dict[str, str] | None = None) -> str:
     """What equal work means, the rays each side traces, the resolution and scenes, the equal-work ratios with
     their spread, the drjit backend's warm ratios and cold compile, the targets, and the machine."""
     purposes = purposes or {}
     rows = bench["throughput"]
-    side = bench["resolution"]
-    equal = [r for r in rows if r["equal_work"]]
-    mitsuba = {r["scene"]: r for r in equal if r["renderer"] == "mitsuba"}
-    numpy = {r["scene"]: r for r in equal if r["renderer"] == "reference" and r["variant"] == "numpy float64"}
-    scenes = [name for name in bench["scenes"] if name in mitsuba and name in numpy]
+    scenes, mitsuba, numpy, size = _equal_work(bench)
     named = ", ".join(f"`{name}`" + (f" ({purposes[name]})" if purposes.get(name) else "") for name in scenes)
-    pixels = {r["camera_rays"] for r in equal}
-    size = f"{number_text(side)} × {number_text(side)}" if pixels == {side * side} else f"{number_text(side)}-pixel"
     text = (f"The benchmark renders {size} images at one sample per pixel of {named}. Equal work means the same "
             "image, every light at each pixel centre with shadows, not the same rays: Mitsuba's row runs our "
             "`all_lights` integrator, which traces a shadow ray for every hit and light, where the reference "
@@ -295,15 +302,9 @@ def bench_summary(bench: dict) -> str:
     """The paper's benchmark sentences: equal work and the rays each side traces, the resolution and scenes, the
     equal-work ratios with their spread, and the drjit backend's warm ratios beside its cold compile."""
     rows = bench["throughput"]
-    side = bench["resolution"]
-    equal = [r for r in rows if r["equal_work"]]
-    mitsuba = {r["scene"]: r for r in equal if r["renderer"] == "mitsuba"}
-    numpy = {r["scene"]: r for r in equal if r["renderer"] == "reference" and r["variant"] == "numpy float64"}
-    scenes = [name for name in bench["scenes"] if name in mitsuba and name in numpy]
+    scenes, mitsuba, numpy, size = _equal_work(bench)
     if not scenes:
         return "The benchmark has no equal-work rows.\n"
-    pixels = {r["camera_rays"] for r in equal}
-    size = f"{number_text(side)} × {number_text(side)}" if pixels == {side * side} else f"{number_text(side)}-pixel"
     more = " and ".join(f"{number_text(100 * (mitsuba[n]['shadow_rays'] / numpy[n]['shadow_rays'] - 1), 2)} % "
                         f"(`{n}`)" for n in scenes if numpy[n]["shadow_rays"])
     ratios = " and ".join(f"{number_text(mitsuba[n]['reference_speedup'])} ("

@@ -17,7 +17,7 @@ import pytest
 from paper import generate
 from reference import load_scene
 from validation import attribution
-from validation_fixtures import FIGURE_SCENES, chosen_variant, mi, require_mitsuba, small  # noqa: F401
+from validation_fixtures import FIGURE_SCENES, chosen_variant, mi, plugin_types, require_mitsuba, small  # noqa: F401
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -135,14 +135,6 @@ def test_the_table_counts_the_report_figures_specular_bsdf_as_ours(rows):
     assert share(rows, "geometry", "bsdf", "lambert_phong") == (0, scenes + 1)  # bare spheres
 
 
-def _types(data) -> set[str]:
-    found = set()
-    for value in data.values():
-        if isinstance(value, dict):
-            found.add(value.get("type"))
-            found |= _types(value)
-    return found
-
 
 #: Every part a declaration can name.
 PARTS = {value for value in vars(attribution).values() if isinstance(value, attribution.Part)}
@@ -162,7 +154,7 @@ def test_each_checks_mitsuba_scene_holds_exactly_its_declared_parts(chosen_varia
         data = to_mitsuba_dict(scene, declaration)
         declared = {p.name for parts in attribution.uses(declaration, scene).values() for p in parts
                     if p.owner != attribution.NONE and p != attribution.DYNAMIC_RANGE}
-        assert _types(data) & names == declared - {attribution.CONSTANT.name}, (check, path)
+        assert plugin_types(data) & names == declared - {attribution.CONSTANT.name}, (check, path)
         textures = {(shape["bsdf"].get("albedo") or shape["bsdf"]["reflectance"])["type"]
                     for key, shape in data.items() if key.startswith("sphere_") and "bsdf" in shape}
         assert textures == {p.name for p in attribution.uses(declaration, scene)["texture"]} - {""}, (check, path)

@@ -5,7 +5,7 @@ import math
 import pytest
 
 from conftest import make_scene
-from validation_fixtures import chosen_variant, mi, require_mitsuba  # noqa: F401
+from validation_fixtures import chosen_variant, mi, plugin_types, require_mitsuba  # noqa: F401
 
 pytestmark = pytest.mark.validation
 require_mitsuba()
@@ -13,20 +13,12 @@ require_mitsuba()
 from validation import mitsuba_scene, phong_bsdf, point_no_falloff, stripes_texture  # noqa: E402
 
 
-def _types(data):
-    found = set()
-    for value in data.values():
-        if isinstance(value, dict):
-            found.add(value.get("type"))
-            found |= _types(value)
-    return found
-
 
 def test_lambert_only_scene_uses_builtin_plugins_only(chosen_variant, mi):
     scene = make_scene([{"center": [0, 0, 5], "radius": 1, "albedo": [0.5, 0.6, 0.7], "lambert": [1, 0.5, 0.2]}],
                        [{"direction": [1, 1, -1], "color": [1, 0.8, 0.5], "intensity": 2}])
     data = mitsuba_scene.to_mitsuba_dict(scene, integrator={"type": "direct"})
-    assert _types(data) == {"direct", "perspective", "hdrfilm", "box", "stratified", "sphere", "diffuse", "rgb",
+    assert plugin_types(data) == {"direct", "perspective", "hdrfilm", "box", "stratified", "sphere", "diffuse", "rgb",
                             "directional"}
     assert data["sphere_0000"]["bsdf"]["reflectance"]["value"] == pytest.approx([0.5, 0.3, 0.14])
     light = data["light_0000"]

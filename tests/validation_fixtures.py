@@ -51,3 +51,13 @@ def mi(chosen_variant):
     from validation.variant import use_variant
 
     return use_variant(chosen_variant[0])
+
+
+def plugin_types(data: dict) -> set[str]:
+    """Every ``type`` in a Mitsuba scene dictionary, nested ones too."""
+    found = set()
+    for value in data.values():
+        if isinstance(value, dict):
+            found.add(value.get("type"))
+            found |= plugin_types(value)
+    return found
