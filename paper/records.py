@@ -27,7 +27,7 @@ SHADING_FIELDS = shading.SCHEMA.pick(
     "variant", "deterministic_max_abs_error", "deterministic_mean_abs_error", "pixels_beyond_bound",
     "explained_silhouette", "explained_shadow_boundary", "explained_grazing", "unexplained_pixels",
     "deterministic_max_abs_error_inner", "spp", "constant_image", "ztest_pass_fraction", "ztest_required_fraction",
-    "min_detectable_bias", "ztest_power", "statistical_status", "negative_control_rejected",
+    "min_detectable_bias", "ztest_power", "target_bias", "statistical_status", "shadow_pixels_changed", "negative_control_rejected",
     "delta_e2000_mean", "flip_mean", "seconds",
 )
 STABILITY_FIELDS = stability.CASE.pick(

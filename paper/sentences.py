@@ -131,6 +131,8 @@ def shading_paragraph(shading: list[dict]) -> str:
     rejected = [r for r in tested if r["negative_control_rejected"]]
     biases = finite(r["min_detectable_bias"] for r in tested)
     powers = sorted({r["ztest_power"] for r in tested if r["ztest_power"] is not None})
+    targets = ", ".join(number_text(t) for t in sorted({r["target_bias"] for r in compared
+                                                        if r["target_bias"] is not None})) or "n/a"
     grazing = sum(r["explained_grazing"] or 0 for r in compared)
     return (
         f"Shading was compared on {_count(len(compared), 'scene')}"
@@ -145,11 +147,12 @@ def shading_paragraph(shading: list[dict]) -> str:
         f"error elsewhere is {_worst(r['deterministic_max_abs_error_inner'] for r in compared)}. "
         f"The z-test passes on {number_text(len(passed))} of {_count(len(tested), 'scene')}"
         + ("" if len(passed) == len(tested) else f" (not on {_names([r for r in tested if r not in passed])})")
-        + (f", sees a relative bias of {number_text(max(biases))} at power "
+        + (f", sees a uniform scaling of {number_text(max(biases))} at power "
            f"{', '.join(number_text(p) for p in powers)}," if biases else "")
         + f" and rejects the negative control on {number_text(len(rejected))}"
         + (f"; {_count(len(constant), 'constant image')} compared exactly ({_names(constant)})" if constant else "")
-        + (f"; not tested for lack of power: {_names(untested)}" if untested else "")
+        + f". Tested means seeing a uniform scaling of {targets}: "
+        + (f"{_count(len(untested), 'scene')} not tested ({_names(untested)})" if untested else "no scene untested")
         + ".\n"
     )
 

@@ -462,3 +462,46 @@ def equal_work_table(bench: dict, purposes: dict[str, str] | None = None) -> str
                "for the drjit backend, the compile with an empty kernel cache and that compile plus a warm render. "
                f"Measured on {machine_text(bench['machine'])}.")
     return markdown_table(header, body, caption)
+
+
+def exceptions_table(geometry_rows: list[dict] | None, shading_rows: list[dict]) -> str:
+    """Every exception to "the same pixel, the same value": where the checks accept a disagreement or compare
+    nothing, with the pixels and scenes, and whether a computed bound covers it or it is not compared."""
+    body = []
+
+    def add(what, check, counts, treatment):
+        counts = {scene: n for scene, n in counts.items() if n}
+        scenes = ", ".join(f"`{s}`" for s in counts) if len(counts) <= 3 else f"{number_text(len(counts))} scenes"
+        body.append((what, check, scenes or "none", sum(counts.values()), treatment))
+
+    geometry_rows = [r for r in geometry_rows or () if "skipped" not in r]
+    words = {"silhouette": ("a ray grazes a sphere's silhouette", "within the hit's computed bound E_disc"),
+             "tie": ("two spheres at the same z", "within the computed bound E_t of each"),
+             "near clip": ("a hit closer than Mitsuba's near clip", "within twice the near-clip distance"),
+             "camera inside sphere": ("the camera inside a sphere: Mitsuba sees its inside wall, the report culls it",
+                                      "not compared in Mitsuba's render; compared ray by ray, where back faces are "
+                                      "stepped over")}
+    for reason, (what, treatment) in words.items():
+        for comparison, name in ((2, "geometry: our rays"), (3, "geometry: Mitsuba's render")):
+            counts = {r["scene"]: by_cause(r)[reason][comparison - 2] for r in geometry_rows}
+            if any(n is not None for n in counts.values()):
+                add(what, name, {s: n or 0 for s, n in counts.items()}, treatment)
+    compared = [r for r in shading_rows if "skipped" not in r]
+    for field, what, treatment in (
+            ("explained_silhouette", "a pixel centre whose visible surface is within its hit bound",
+             "the hit decision within its computed bound; the pixel's value is then not bounded"),
+            ("explained_shadow_boundary", "a shadow segment within its bound of a blocker's silhouette",
+             "within the bound plus that light's whole term"),
+            ("explained_grazing", "a light at the sphere's terminator", "within the bound plus that light's whole term"),
+            ("shadow_pixels_changed", "shadows forced on (Mitsuba's `direct`) in a scene without shadows",
+             "compared with shadows on; `direct` is chosen only where this is 0")):
+        add(what, "shading: pixel centres" if field != "shadow_pixels_changed" else "shading: z-test",
+            {r["scene"]: r[field] or 0 for r in compared}, treatment)
+    pixels = {r["scene"]: r["pixels"] for r in geometry_rows}
+    for r in shading_rows:
+        if "skipped" in r:
+            add(f"not expressible: {r['skipped']}", "shading", {r["scene"]: pixels.get(r["scene"], 0)},
+                "not compared (every pixel)")
+    return markdown_table(("Exception", "Check", "Scenes", "Pixels", "Treatment"), body,
+                          "Every exception the checks make, generated from their records: the disagreements each "
+                          "accepts only within a computed bound, and what is not compared, with its pixels.")

@@ -247,7 +247,13 @@ EXPECTED = [
     ("shading_summary.md", "z-test passes on 1 of 2 scenes (not on `synthetic_b`)"),
     ("shading_summary.md", "of 5 pixels beyond the rounding bound, 1 lie within the primary hit's bound, 2 within a "
                            "shadow segment's, 2 are unexplained, and the largest error elsewhere is 2.50e-6"),
-    ("shading_summary.md", "sees a relative bias of 0.0085 at power 0.9,"),
+    ("shading_summary.md", "sees a uniform scaling of 0.0085 at power 0.9,"),
+    ("exceptions.md", "| the camera inside a sphere: Mitsuba sees its inside wall, the report culls it | geometry: "
+                      "Mitsuba's render | `synthetic_a` | 4 |"),
+    ("exceptions.md", "| shadows forced on (Mitsuba's `direct`) in a scene without shadows | shading: z-test | "
+                      "`synthetic_a` | 3 |"),
+    ("exceptions.md", "| two spheres at the same z | geometry: our rays | `synthetic_a` | 1 |"),
+    ("shading_summary.md", "Tested means seeing a uniform scaling of 0.01: no scene untested.\n"),
     ("shading_summary.md", "1 constant image compared exactly (`synthetic_d`)"),
     ("shading_summary.md", "compared on 3 scenes (1 not expressible in Mitsuba: `synthetic_c`)"),
     ("shading_summary.md", "rejects the negative control on 1;"),

@@ -69,10 +69,11 @@ STATED = [
     ("our samples", f"against ours with `samples = {shading.OUR_SAMPLES}`"),
     ("pilot", f"a {shading.PILOT_SPP}-sample pilot"),
     ("sample counts", f"({shading.MIN_SPP} to {shading.MAX_SPP}, `--spp` the most)"),
-    ("aimed bias", f"rejects a {percent(shading.AIMED_BIAS)} bias with probability {ztest.POWER:g}"),
+    ("aimed bias", f"rejects a uniform {percent(shading.AIMED_BIAS)} scaling of our image with probability {ztest.POWER:g}"),
     ("target bias", f"target ≤ {percent(ztest.TARGET_BIAS)})"),
     ("negative control", f"our image × {ztest.NEGATIVE_CONTROL_SCALE:g} must be"),
-    ("not tested", f"without the power to see {percent(ztest.NEGATIVE_CONTROL_SCALE - 1)} is"),
+    ("not tested", f"without the power to see a uniform scaling of our image by {percent(ztest.TARGET_BIAS)} (the same "
+                   "`TARGET_BIAS` decides"),
     ("stability resolution", f"R = {inspect.signature(stability.run).parameters['resolution'].default}"),
     ("exact digits", f"at {DIGITS} digits"),
     ("silhouette band", f"within `{BAND}·u·(|centre| + r)` of `r`"),

@@ -275,10 +275,10 @@ def test_a_constant_image_is_compared_exactly_and_a_difference_fails(mi, chosen_
 
 
 def test_a_check_without_power_is_not_tested_and_not_a_pass(mi, chosen_variant):
-    """At most 4 samples per pixel the Z-test cannot see a 2 % bias on the dim fig06: not tested, passed null."""
+    """At most 4 samples per pixel the Z-test cannot see a 1 % bias on the dim fig06: not tested, passed null."""
     scene = small(_scene("fig06_no_green_light"))
     summary = shading.check_scene(scene, chosen_variant[0], max_spp=4, pilot_spp=4, our_samples=TEST_OUR_SAMPLES).summary
-    assert summary["min_detectable_bias"] > shading.NEGATIVE_CONTROL_SCALE - 1
+    assert summary["min_detectable_bias"] > shading.TARGET_BIAS
     assert summary["statistical_status"] == "not tested" and summary["statistical_passed"] is None
     assert summary["negative_control_rejected"] is None and summary["passed"] is None
 

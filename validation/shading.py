@@ -22,7 +22,9 @@ Two comparisons on every pixel of every scene Mitsuba can express:
    sample count, the smallest relative bias it detects is reported
    (``min_detectable_bias``), our image times 1.02 must fail it (negative
    control), a constant image is compared exactly, and a test without the
-   power to see 2 % is "not tested", never a pass.
+   power to see a uniform scaling by :data:`TARGET_BIAS` (1 %) is "not tested",
+   never a pass. That power is against a uniform scaling only; the mutants
+   (:mod:`validation.mutants`) measure the check against realistic bugs.
 
 What is compared is our scene without post steps (image operations after
 the render, not rendering), with its own shadow setting wherever the
@@ -134,7 +136,7 @@ def statistical_check(base: Scene, reference_rgb: np.ndarray, variant: str, *, m
     relative bias of :data:`AIMED_BIAS` at power :data:`POWER`
     (:func:`validation.ztest.samples_for_power`); the final render, with
     another seed, is tested, and its own variance gives the reported
-    ``min_detectable_bias``. Where that exceeds the negative control's 2 %
+    ``min_detectable_bias``. Where that exceeds :data:`TARGET_BIAS` (1 %)
     the check has no power: ``statistical_status`` is ``"not tested"``.
     ``declaration``: the z-test's (:func:`validation.attribution.ztest` of
     ``base`` if not given). Returns the record's fields and the images of a failing test.
@@ -169,7 +171,7 @@ def statistical_check(base: Scene, reference_rgb: np.ndarray, variant: str, *, m
     fraction = pass_fraction(p_value, alpha)
     control = pass_fraction(ztest(mean_xyz, variance_xyz, spp, reference_xyz * NEGATIVE_CONTROL_SCALE), alpha)
     detectable = min_detectable_bias(variance_xyz, spp, reference_xyz, alpha)
-    powered = detectable <= NEGATIVE_CONTROL_SCALE - 1
+    powered = detectable <= TARGET_BIAS
     passed = fraction >= REQUIRED_FRACTION
     fields.update({
         "spp": int(spp), "ztest_pass_fraction": fraction,
@@ -455,7 +457,7 @@ SCHEMA = Schema("one scene of raycast validate shading --json", RUN_FIELDS + (
           "from the per-pixel variances, the Sidak threshold and the pass rule (validation.ztest.min_detectable_bias)"),
     Field("negative_control_pass_fraction", NUMBER, "share of pixels passing with ours x 1.02"),
     Field("negative_control_rejected", FLAG, "whether ours x 1.02 fails the Z-test; null: not tested"),
-    Field("statistical_status", TEXT, "passed, failed, not tested (min_detectable_bias above the control's 2 %), "
+    Field("statistical_status", TEXT, "passed, failed, not tested (min_detectable_bias above target_bias), "
           "or constant, equal / constant, differs"),
     Field("statistical_passed", FLAG, "comparison 2's verdict; null: not tested"),
     Field("delta_e2000_mean", NUMBER, "comparison 1: mean CIEDE2000 of the images clipped to [0, 1]"),

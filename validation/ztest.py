@@ -47,7 +47,9 @@ def pass_fraction(p_value: np.ndarray, alpha: float) -> float:
     return float(np.count_nonzero(p_value > alpha) / 3 / pixels)
 
 
-#: The power at which :func:`min_detectable_bias` is stated, and the bias the check must see (1 %).
+#: The power at which :func:`min_detectable_bias` is stated, and the bias the check must see (1 %): the one
+#: threshold of "tested". A scene whose Z-test cannot see a uniform scaling of our image by TARGET_BIAS at
+#: POWER is "not tested" (the README and the paper state this value from the records' ``target_bias``).
 POWER = 0.9
 TARGET_BIAS = 0.01
 
