@@ -81,7 +81,8 @@ PARTS = {
                     copies=(("figures.png", "figures/contact_sheet.png"),), writes_json=False,
                     keep=("contact_sheet.png", "manifest.json")),
     "geometry": Part(("validate", "geometry"), ("geometry_summary.md", "geometry.md"), VALIDATION_SCENES),
-    "shading": Part(("validate", "shading"), ("shading_summary.md", "shading.md", "exceptions.md"), VALIDATION_SCENES),
+    "shading": Part(("validate", "shading"), ("shading_summary.md", "shading.md", "exceptions.md", "mutants.md",
+                                                     "mutants_summary.md"), VALIDATION_SCENES),
     "convergence": Part(("convergence",), ("convergence.md", "convergence_methods.md", "convergence_equal_error.md",
                                            "convergence_points.md", "convergence.png"), CONVERGENCE_SCENES),
     "stability": Part(("stability",), ("stability.md", "stability_cases.md", "stability_z.md",
@@ -239,7 +240,9 @@ def part_files(part: str, rows: object, data: Path) -> dict[str, object]:
     if part == "shading":
         geometry_rows = read_part("geometry", data) if all(p.is_file() for p in inputs("geometry", data)) else None
         return {"shading_summary.md": sentences.shading_paragraph(rows), "shading.md": tables.shading_table(rows),
-                "exceptions.md": tables.exceptions_table(geometry_rows, rows)}
+                "exceptions.md": tables.exceptions_table(geometry_rows, rows),
+                "mutants.md": tables.mutants_table(geometry_rows, rows),
+                "mutants_summary.md": sentences.mutants_paragraph(tables.mutant_classes(geometry_rows, rows))}
     if part == "stability":
         cases = rows["cases"]
         return {

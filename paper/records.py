@@ -204,7 +204,7 @@ def scene_rows(data: object, fields: tuple[Field, ...], source: str) -> list[dic
             rows.append({"scene": name, "skipped": skip_reason(record)})
         else:
             rows.append({"scene": name, **checked(record, fields, source, where),
-                         "passed": optional(record, "passed", bool)})
+                         "passed": optional(record, "passed", bool), "mutants": optional(record, "mutants", dict)})
     if not rows:
         raise DataError(source, "", "holds no scenes")
     return rows

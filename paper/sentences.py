@@ -325,3 +325,17 @@ def bench_summary(bench: dict) -> str:
         text += (f"; with an empty one its compile alone takes {_span([r['cold_compile_seconds'] / r['seconds'] for r in cold])} "
                  "times a warm render." if cold else ".")
     return text + "\n"
+
+
+def mutants_paragraph(classes: dict[str, dict]) -> str:
+    """How many mutants the checks reject, how many are equivalent, and which are blind spots."""
+    if not classes:
+        return "No mutant was run.\n"
+    kinds = {kind: [n for n, c in classes.items() if c["class"] == kind] for kind in ("rejected", "equivalent",
+                                                                                      "blind spot")}
+    blind = kinds["blind spot"]
+    return (f"Of {_count(len(classes), 'mutant')}, {number_text(len(kinds['rejected']))} "
+            f"{'is' if len(kinds['rejected']) == 1 else 'are'} rejected by some scene, "
+            f"{number_text(len(kinds['equivalent']))} equivalent, "
+            + (f"{_count(len(blind), 'blind spot')}: {', '.join(f'`{n}`' for n in blind)}" if blind
+               else "none a blind spot") + ".\n")

@@ -505,3 +505,42 @@ def exceptions_table(geometry_rows: list[dict] | None, shading_rows: list[dict])
     return markdown_table(("Exception", "Check", "Scenes", "Pixels", "Treatment"), body,
                           "Every exception the checks make, generated from their records: the disagreements each "
                           "accepts only within a computed bound, and what is not compared, with its pixels.")
+
+
+def mutant_classes(geometry_rows: list[dict] | None, shading_rows: list[dict]) -> dict[str, dict]:
+    """Per mutant of :data:`validation.mutants.MUTANTS`, over both commands' records: the scenes whose check
+    rejects it, per command, and its class (:func:`validation.mutants.summary`)."""
+    from validation import mutants
+
+    per_command = {}
+    for command, rows in (("geometry", geometry_rows or []), ("shading", shading_rows)):
+        per_command[command] = mutants.summary({r["scene"]: r for r in rows if r.get("mutants")})
+    both = mutants.summary({f"{c}:{r['scene']}": r for c, rows in (("geometry", geometry_rows or []),
+                                                                 ("shading", shading_rows))
+                            for r in rows if r.get("mutants")})
+    return {name: {**both[name], "geometry": per_command["geometry"][name]["rejected_by"],
+                   "shading": per_command["shading"][name]["rejected_by"]} for name in both}
+
+
+def _scenes_text(scenes: list[str]) -> str:
+    if not scenes:
+        return "none"
+    return ", ".join(f"`{s}`" for s in scenes) if len(scenes) <= 2 else f"{number_text(len(scenes))} scenes"
+
+
+def mutants_table(geometry_rows: list[dict] | None, shading_rows: list[dict]) -> str:
+    """The kill matrix summed per mutant: the scenes each command's check rejects it on, its class, and, for a
+    mutant no scene rejects, why."""
+    classes = mutant_classes(geometry_rows, shading_rows)
+    body = [(f"`{name}`", c["bug"], _scenes_text(c["geometry"]), _scenes_text(c["shading"]),
+             number_text(len({s.split(':', 1)[1] for s in c["changes"]})), c["class"],
+             c["unseen"] if c["class"] != "rejected" else "") for name, c in classes.items()]
+    scenes = len({r["scene"] for r in (geometry_rows or []) + shading_rows if r.get("mutants")})
+    caption = (f"Mutants of the reference (`validation/mutants.py`) against the {number_text(scenes)} scenes of "
+               "`raycast validate`: each a one-line bug swapped into the reference, or one channel's Lambert weight "
+               "0.1 % high; the scenes whose geometry check and whose pixel-centre shading check reject it, on "
+               "how many scenes it changes our render, and its class: rejected, equivalent (it changes no pixel of "
+               "any scene) or blind spot (it changes pixels, and no check rejects it). The kill matrix, scene by "
+               "scene, is in the commands' reports and JSON.")
+    return markdown_table(("Mutant", "Bug", "Geometry rejects on", "Shading rejects on", "Changes (scenes)",
+                           "Class", "Why no scene rejects it"), body, caption)

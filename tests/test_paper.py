@@ -253,6 +253,13 @@ EXPECTED = [
     ("exceptions.md", "| shadows forced on (Mitsuba's `direct`) in a scene without shadows | shading: z-test | "
                       "`synthetic_a` | 3 |"),
     ("exceptions.md", "| two spheres at the same z | geometry: our rays | `synthetic_a` | 1 |"),
+    # farther_root rejected by both commands; own_sphere_shadows changes pixels and is rejected nowhere
+    ("mutants_summary.md", "Of 13 mutants, 11 are rejected by some scene, 1 equivalent, 1 blind spot: "
+                           "`own_sphere_shadows`.\n"),
+    ("mutants.md", "| `farther_root` | the farther root of the quadratic chosen | `synthetic_a` | `synthetic_a`, "
+                   "`synthetic_b` | 2 | rejected |  |"),
+    ("mutants.md", "| `strict_discriminant` | `>` for `>=` in the discriminant test (a tangent ray culled) | none | "
+                   "none | 0 | equivalent | equivalent at any finite precision"),
     ("shading_summary.md", "Tested means seeing a uniform scaling of 0.01: no scene untested.\n"),
     ("shading_summary.md", "1 constant image compared exactly (`synthetic_d`)"),
     ("shading_summary.md", "compared on 3 scenes (1 not expressible in Mitsuba: `synthetic_c`)"),

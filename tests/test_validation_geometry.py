@@ -141,16 +141,16 @@ def _assert_passes(summary):
 
 @pytest.mark.parametrize("path", FIGURE_SCENES + GEOMETRY_SCENES, ids=lambda p: p.stem)
 def test_scene_geometry_agrees_with_mitsuba(mi, chosen_variant, path):
-    summary = geometry.check_scene(small(path), chosen_variant[0], chosen_variant[1]).summary
+    summary = geometry.check_scene(small(path), chosen_variant[0], chosen_variant[1], mutants=()).summary
     _assert_passes(summary)
     assert summary["variant"] == chosen_variant[0]
 
 
 def test_ties_and_camera_inside_are_explained(mi, chosen_variant):
-    ties = geometry.check_scene(small(GEOMETRY_SCENES[0].with_name("geo_overlap_ties.toml")), chosen_variant[0])
+    ties = geometry.check_scene(small(GEOMETRY_SCENES[0].with_name("geo_overlap_ties.toml")), chosen_variant[0], mutants=())
     assert ties.summary["sphere_disagreements"] > 0  # the sphere listed twice: Mitsuba picks either
     assert ties.summary["explained"].get("tie", 0) == ties.summary["sphere_disagreements"]
-    inside = geometry.check_scene(small(GEOMETRY_SCENES[0].with_name("geo_inside_sphere.toml")), chosen_variant[0])
+    inside = geometry.check_scene(small(GEOMETRY_SCENES[0].with_name("geo_inside_sphere.toml")), chosen_variant[0], mutants=())
     assert inside.summary["image_explained"].get("camera inside sphere", 0) > 0
     assert inside.summary["unexplained_disagreements"] == 0  # trace_front steps over the far wall
 
@@ -158,7 +158,7 @@ def test_ties_and_camera_inside_are_explained(mi, chosen_variant):
 def test_scalar_variant_agrees_on_a_small_scene():
     mi = use_variant("scalar_rgb")
     scene = small(GEOMETRY_SCENES[0].with_name("geo_camera_moved.toml"), side=24)
-    _assert_passes(geometry.check_scene(scene, "scalar_rgb").summary)
+    _assert_passes(geometry.check_scene(scene, "scalar_rgb", mutants=()).summary)
 
 
 def test_negative_control_a_sphere_moved_by_one_part_in_ten_thousand_fails(mi, chosen_variant):
@@ -166,7 +166,7 @@ def test_negative_control_a_sphere_moved_by_one_part_in_ten_thousand_fails(mi, c
     sphere = scene.spheres[0]
     moved = replace(sphere, center=tuple(c * (1 + 1e-4) for c in sphere.center))
     ours = replace(scene, spheres=(moved,) + scene.spheres[1:])
-    summary = geometry.check_scene(ours, chosen_variant[0], mitsuba_side=scene).summary
+    summary = geometry.check_scene(ours, chosen_variant[0], mitsuba_side=scene, mutants=()).summary
     assert not summary["passed"]
     assert summary["z_beyond_bound"] > 0
 
@@ -212,4 +212,4 @@ def test_every_scene_at_its_own_resolution(mi, chosen_variant):
     from reference import load_scene
 
     for path in FIGURE_SCENES + GEOMETRY_SCENES:
-        _assert_passes(geometry.check_scene(load_scene(path), chosen_variant[0]).summary)
+        _assert_passes(geometry.check_scene(load_scene(path), chosen_variant[0], mutants=()).summary)

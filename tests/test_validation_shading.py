@@ -243,7 +243,7 @@ def test_shading_scenes_are_found():
 @pytest.mark.parametrize("path", FIGURE_SCENES + SHADING_SCENES, ids=lambda p: p.stem)
 def test_scene_shading_agrees_with_mitsuba(mi, chosen_variant, path):
     summary = shading.check_scene(small(path), chosen_variant[0], chosen_variant[1], max_spp=TEST_SPP,
-                                  our_samples=TEST_OUR_SAMPLES).summary
+                                  our_samples=TEST_OUR_SAMPLES, mutants=()).summary
     assert summary["expressible"], summary["why_not"]
     assert summary["unexplained_pixels"] == 0, summary
     if summary["constant_image"]:
@@ -258,7 +258,7 @@ def test_scene_shading_agrees_with_mitsuba(mi, chosen_variant, path):
 def test_a_constant_image_is_compared_exactly_and_a_difference_fails(mi, chosen_variant, monkeypatch):
     """fig07 renders all zeros: compared pixel by pixel, no Z-test; a Mitsuba image off by one pixel fails."""
     scene = small(_scene("fig07_blackbody"))
-    summary = shading.check_scene(scene, chosen_variant[0], max_spp=TEST_SPP, our_samples=TEST_OUR_SAMPLES).summary
+    summary = shading.check_scene(scene, chosen_variant[0], max_spp=TEST_SPP, our_samples=TEST_OUR_SAMPLES, mutants=()).summary
     assert summary["constant_image"] is True and summary["ztest_pass_fraction"] is None
     assert summary["statistical_passed"] is True and summary["constant_pixels_differing"] == 0
     true_moments = shading.moments
@@ -270,14 +270,14 @@ def test_a_constant_image_is_compared_exactly_and_a_difference_fails(mi, chosen_
         return mean, variance, rgb, timing
 
     monkeypatch.setattr(shading, "moments", one_pixel_lit)
-    summary = shading.check_scene(scene, chosen_variant[0], max_spp=TEST_SPP, our_samples=TEST_OUR_SAMPLES).summary
+    summary = shading.check_scene(scene, chosen_variant[0], max_spp=TEST_SPP, our_samples=TEST_OUR_SAMPLES, mutants=()).summary
     assert summary["passed"] is False and summary["constant_pixels_differing"] == 1
 
 
 def test_a_check_without_power_is_not_tested_and_not_a_pass(mi, chosen_variant):
     """At most 4 samples per pixel the Z-test cannot see a 1 % bias on the dim fig06: not tested, passed null."""
     scene = small(_scene("fig06_no_green_light"))
-    summary = shading.check_scene(scene, chosen_variant[0], max_spp=4, pilot_spp=4, our_samples=TEST_OUR_SAMPLES).summary
+    summary = shading.check_scene(scene, chosen_variant[0], max_spp=4, pilot_spp=4, our_samples=TEST_OUR_SAMPLES, mutants=()).summary
     assert summary["min_detectable_bias"] > shading.TARGET_BIAS
     assert summary["statistical_status"] == "not tested" and summary["statistical_passed"] is None
     assert summary["negative_control_rejected"] is None and summary["passed"] is None
@@ -287,7 +287,7 @@ def test_a_check_without_power_is_not_tested_and_not_a_pass(mi, chosen_variant):
                                   "fig12_white_20", "shade_coloured_lights"])
 def test_negative_control_ours_times_1_02_is_rejected(mi, chosen_variant, name):
     path = next(p for p in FIGURE_SCENES + SHADING_SCENES if p.stem == name)
-    summary = shading.check_scene(small(path), chosen_variant[0], max_spp=TEST_SPP, our_samples=TEST_OUR_SAMPLES).summary
+    summary = shading.check_scene(small(path), chosen_variant[0], max_spp=TEST_SPP, our_samples=TEST_OUR_SAMPLES, mutants=()).summary
     assert summary["negative_control_rejected"] is True, summary
     assert summary["negative_control_pass_fraction"] < shading.REQUIRED_FRACTION
 
@@ -358,7 +358,7 @@ def test_a_blocker_moved_by_a_pixel_leaves_its_shadow_edge_unexplained(mi, chose
 def test_scalar_variant_agrees_on_a_small_scene():
     use_variant("scalar_rgb")
     path = next(p for p in SHADING_SCENES if p.stem == "shade_point_and_directional")
-    summary = shading.check_scene(small(path, side=16), "scalar_rgb", max_spp=64, our_samples=4).summary
+    summary = shading.check_scene(small(path, side=16), "scalar_rgb", max_spp=64, our_samples=4, mutants=()).summary
     assert summary["unexplained_pixels"] == 0 and summary["deterministic_max_abs_error_inner"] < FLOAT32_RENDER
     assert summary["statistical_status"] in ("passed", "not tested"), summary  # 16 x 16 pixels: little power
 
@@ -367,7 +367,7 @@ def test_camera_inside_a_sphere_is_reported_as_not_expressible(mi, chosen_varian
     scene = scene_from_dict({"camera": {"resolution": [8, 8]},
                              "spheres": [{"center": [0, 0, 0.5], "radius": 3}, {"center": [0, 0, 2], "radius": 0.5}],
                              "lights": [{"direction": [0, 0, -1]}]}, "<test>")
-    summary = shading.check_scene(scene, chosen_variant[0]).summary
+    summary = shading.check_scene(scene, chosen_variant[0], mutants=()).summary
     assert summary["expressible"] is False and "inside sphere 0" in summary["why_not"]
 
 
@@ -407,7 +407,7 @@ def test_scene_shading_at_its_own_resolution(mi, chosen_variant, path):
     """The CLI's run (spp chosen up to 4096, 16 x 16 of ours), at the scene file's resolution."""
     from reference import load_scene
 
-    summary = shading.check_scene(load_scene(path), chosen_variant[0]).summary
+    summary = shading.check_scene(load_scene(path), chosen_variant[0], mutants=()).summary
     assert summary["unexplained_pixels"] == 0, summary
     assert summary["passed"] is True, summary
     assert summary["constant_image"] or summary["min_detectable_bias"] <= shading.TARGET_BIAS, summary
@@ -425,7 +425,7 @@ def test_a_failing_scene_writes_image_reference_error_and_p_values(mi, chosen_va
 
     monkeypatch.setattr(shading, "render", too_bright)
     check = shading.check_scene(small(SHADING_SCENES[0]), chosen_variant[0], max_spp=TEST_SPP,
-                                our_samples=TEST_OUR_SAMPLES)
+                                our_samples=TEST_OUR_SAMPLES, mutants=())
     assert check.summary["passed"] is False
     assert check.summary["ztest_pass_fraction"] < shading.REQUIRED_FRACTION
     shading.write_markdown(tmp_path, {"bright": check}, chosen_variant[0], "test", TEST_SPP)
@@ -437,7 +437,7 @@ def test_a_failing_scene_writes_image_reference_error_and_p_values(mi, chosen_va
 def test_a_sphere_listed_twice_does_not_shadow_itself(mi, chosen_variant):
     """geo_overlap_ties: a twin's surface holds every shading point, and must not shadow it by rounding."""
     path = SHADING_SCENES[0].parent / "geo_overlap_ties.toml"
-    check = shading.check_scene(small(path), chosen_variant[0], max_spp=TEST_SPP, our_samples=TEST_OUR_SAMPLES)
+    check = shading.check_scene(small(path), chosen_variant[0], max_spp=TEST_SPP, our_samples=TEST_OUR_SAMPLES, mutants=())
     assert check.summary["unexplained_pixels"] == 0, check.summary
     assert check.summary["ztest_pass_fraction"] >= shading.REQUIRED_FRACTION, check.summary
 

@@ -42,6 +42,7 @@ from . import attribution
 from .bounds import SAFETY_FACTOR, Margins, Roundoff, at_sphere, margins
 from .mitsuba_scene import NEAR_CLIP, scene_extent, to_mitsuba_dict
 from .mitsuba_trace import sensor_rays, trace_front
+from .mutants import MUTANTS, cell, matrix_markdown, mutated, our_scene
 from .rays import contains_camera, primary_rays
 from .records import FLAG, NUMBER, OBJECT, TEXT, Field, Schema, write_text
 from .runner import RUN_FIELDS, run_checks
@@ -143,6 +144,8 @@ SCHEMA = Schema("one scene of raycast validate geometry --json", RUN_FIELDS + (
     Field("intersect_kernel_cache_hits", TEXT, "kernels found in Dr.Jit's cache / kernels launched"),
     Field("seconds", NUMBER, "seconds of the whole scene's check"),
     Field("passed", FLAG, "no unexplained disagreement and every error within its bound"),
+    Field("mutants", OBJECT, "the three comparisons on each mutant of the reference (validation.mutants): {name: "
+          "{changed_pixels: pixels whose z, sphere or normal it changes, rejected: a comparison fails}}"),
 ))
 
 
@@ -154,8 +157,35 @@ class GeometryCheck:
     images: dict
 
 
-def check_scene(scene: Scene, variant: str, reason: str = "", *, mitsuba_side: Scene | None = None) -> GeometryCheck:
-    """Run the three comparisons on ``scene`` (the variant must be set); see the module docstring.
+def _differ(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Per pixel, whether two renders' outputs differ (NaN equal to NaN), any trailing axis reduced."""
+    differ = (a != b) & ~(np.isnan(a) & np.isnan(b)) if a.dtype.kind == "f" else a != b
+    return differ.reshape(differ.shape[0], differ.shape[1], -1).any(axis=-1)
+
+
+def mutant_cells(scene: Scene, variant: str, reason: str, ours, mutants=MUTANTS) -> dict:
+    """The three comparisons on each mutant of the reference (:mod:`validation.mutants`), Mitsuba given ``scene``.
+
+    ``ours``: the reference's z, sphere and normal outputs. A mutant that
+    changes none of them at any pixel is not compared; one that fails a
+    comparison is rejected.
+    """
+    cells = {}
+    for mutant in mutants:
+        mine_scene = our_scene(mutant, scene)
+        with mutated(mutant):
+            mine = render(mine_scene, outputs=("z", "sphere", "normal"))
+            changed = _differ(mine.z, ours.z) | _differ(mine.sphere, ours.sphere) | _differ(mine.normal, ours.normal)
+            rejected = bool(changed.any()) and not check_scene(mine_scene, variant, reason, mitsuba_side=scene,
+                                                               mutants=()).summary["passed"]
+        cells[mutant.name] = cell(np.count_nonzero(changed), rejected)
+    return cells
+
+
+def check_scene(scene: Scene, variant: str, reason: str = "", *, mitsuba_side: Scene | None = None,
+                mutants=MUTANTS) -> GeometryCheck:
+    """Run the three comparisons on ``scene`` (the variant must be set), and on each of ``mutants``
+    (:func:`mutant_cells`); see the module docstring.
 
     ``mitsuba_side``: a different scene for Mitsuba to render (negative
     controls: a sphere moved in one of the two must fail).
@@ -248,6 +278,8 @@ def check_scene(scene: Scene, variant: str, reason: str = "", *, mitsuba_side: S
     summary["passed"] = (summary["unexplained_disagreements"] == 0 and summary["z_beyond_bound"] == 0
                          and summary["normal_beyond_bound"] == 0 and summary["camera_rays_beyond_bound"] == 0
                          and summary["image_unexplained"] == 0 and summary["image_position_beyond_bound"] == 0)
+    summary["mutants"] = mutant_cells(scene, variant, reason, ours, mutants)
+    summary["seconds"] = time.perf_counter() - start
     SCHEMA.check(summary)
     images = {}
     if np.any(codes) or z_beyond.any() or normal_beyond.any():
@@ -311,6 +343,11 @@ def write_markdown(folder: Path, results: dict[str, GeometryCheck], variant: str
             folder.mkdir(parents=True, exist_ok=True)
             write_png(png, image)
             lines.append(f"  ![{name} {kind}]({png.name})")
+    lines += ["", "## Mutants of the reference", "",
+              "Each mutant (`validation/mutants.py`) is a one-line bug swapped into the reference, or one channel's "
+              "Lambert weight changed in the scene it renders; Mitsuba's side is unchanged. The check rejects it (✗) "
+              "where one of its comparisons fails; · : it changes no z, sphere or normal.", "",
+              *matrix_markdown({name: check.summary for name, check in results.items()})]
     write_text(folder / "geometry.md", "\n".join(lines) + "\n")
 
 

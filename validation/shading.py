@@ -68,6 +68,7 @@ from .bounds import SAFETY_FACTOR, Roundoff, at_sphere, margins, segment_margins
 from .mitsuba_render import load_direct, render_centres, render_raw
 from .mitsuba_scene import to_mitsuba_dict
 from .mitsuba_trace import trace_front
+from .mutants import MUTANTS, cell, matrix_markdown, mutated, our_scene
 from .perceptual import perceptual
 from .rays import contains_camera, primary_rays, toward_light_rows
 from .records import FLAG, LIST, NUMBER, OBJECT, TEXT, Field, Schema, write_text
@@ -219,7 +220,9 @@ def deterministic_bound(scene: Scene, variant: str, image: np.ndarray, discrepan
     power ``(v.R)^k`` multiplies a relative error of ``v.R`` by ``k``.
     Geometry: Mitsuba's normal differs from ours by the angle ``a`` that the
     geometry check measures on our rays (``discrepancy``, the result of
-    :func:`normal_discrepancy`), plus ``K u (1 + D/r)`` for its own camera ray
+    :func:`normal_discrepancy`), counted only up to its computed bound ``E_n``
+    (a larger angle is a wrong normal, not rounding, and must not widen the
+    bound: a renderer with a wrong normal fails here), plus ``K u (1 + D/r)`` for its own camera ray
     being a rounding away from ours. That moves ``n.l`` by up to ``a`` and
     ``v.R`` by up to ``2a``, so the pixel moves by up to ``W (1 + 2k) a``,
     with ``W`` the most its sphere's lit terms can add (:func:`sphere_weights`).
@@ -230,6 +233,10 @@ def deterministic_bound(scene: Scene, variant: str, image: np.ndarray, discrepan
     arithmetic = K * u * (1 + k) * np.maximum(1.0, np.abs(image))
     sphere, angle = discrepancy.agreed, discrepancy.angle
     hit = sphere >= 0
+    if hit.any():  # the measured angle counts only up to its own computed bound (the geometry check's E_n)
+        e_n = at_sphere(margins(scene, primary_rays(scene), Roundoff.of(variant, scene.render.precision)).e_normal,
+                        np.where(hit, sphere, 0))
+        angle = np.where(hit, np.minimum(angle, np.nan_to_num(e_n, nan=0.0)), angle)
     geometric = np.zeros(image.shape)
     if hit.any():
         position = np.asarray(scene.camera.position, dtype=np.float64)
@@ -349,7 +356,7 @@ def explain(scene: Scene, variant: str, error: np.ndarray, bound: np.ndarray,
     point = rays.origin + (t_visible[rows, cols])[:, None] * rays.direction[rows, cols]
     e_t, e_n = at_sphere(marg.e_t, index)[rows, cols], at_sphere(marg.e_normal, index)[rows, cols]
     radius = np.array([s.radius for s in scene.spheres])[which]
-    limit = np.sqrt(2 * np.nan_to_num(e_t, nan=np.inf) / radius) + e_n
+    limit = np.sqrt(2 * np.where(np.isnan(e_t), np.inf, e_t) / radius) + e_n
     allowance = np.zeros((rows.size, 3))
     segment_flip = np.zeros(rows.size, dtype=bool)
     evidence = [[] for _ in range(rows.size)]
@@ -412,6 +419,30 @@ def compare_centres(scene: Scene, variant: str, ours: np.ndarray, theirs: np.nda
     return CentreComparison(theirs, error, bound, discrepancy, explain(scene, variant, error, bound, discrepancy))
 
 
+# --- mutants ----------------------------------------------------------------------------------------
+
+
+def mutant_cells(base: Scene, variant: str, ours: np.ndarray, theirs: np.ndarray, mutants=MUTANTS) -> dict:
+    """Comparison 1 of each mutant of the reference (:mod:`validation.mutants`) against Mitsuba's image ``theirs``.
+
+    Mitsuba's side is ``base`` unchanged; our render is the mutant's. A mutant
+    that changes no pixel of ``ours`` is not compared (it cannot be rejected);
+    one that leaves a pixel unexplained is rejected.
+    """
+    cells = {}
+    for mutant in mutants:
+        mine_scene = our_scene(mutant, base)
+        with mutated(mutant):
+            mine = render(mine_scene, outputs=("image",)).image
+            changed = int(np.count_nonzero(np.any(mine != ours, axis=-1))) if mine.shape == ours.shape else ours.size
+            rejected = False
+            if changed:
+                compared = compare_centres(mine_scene, variant, mine, theirs, mitsuba_side=base)
+                rejected = bool(np.any(compared.explanation.codes < 0))
+        cells[mutant.name] = cell(changed, rejected)
+    return cells
+
+
 # --- one scene -----------------------------------------------------------------------------------
 
 
@@ -465,6 +496,8 @@ SCHEMA = Schema("one scene of raycast validate shading --json", RUN_FIELDS + (
     Field("centres_compile_seconds", NUMBER, "of them, JIT compile"),
     Field("ztest_render_seconds", NUMBER, "seconds of Mitsuba's jittered render at spp"),
     Field("ztest_render_compile_seconds", NUMBER, "of them, JIT compile"),
+    Field("mutants", OBJECT, "comparison 1 on each mutant of the reference (validation.mutants): {name: "
+          "{changed_pixels: pixels of our image it changes, rejected: it leaves a pixel unexplained}}"),
     Field("passed", FLAG, "no unexplained pixel and comparison 2 passed; null: comparison 2 not tested"),
     Field("seconds", NUMBER, "seconds of the whole scene's check"),
 ))
@@ -487,8 +520,10 @@ class ShadingCheck:
 
 
 def check_scene(scene: Scene, variant: str, reason: str = "", *, max_spp: int = MAX_SPP,
-                pilot_spp: int = PILOT_SPP, our_samples: int = OUR_SAMPLES, seed: int = 0) -> ShadingCheck:
-    """Both comparisons on ``scene`` (the variant must be set); see the module docstring."""
+                pilot_spp: int = PILOT_SPP, our_samples: int = OUR_SAMPLES, seed: int = 0,
+                mutants=MUTANTS) -> ShadingCheck:
+    """Both comparisons on ``scene`` (the variant must be set), and comparison 1 on each of ``mutants``
+    (:func:`mutant_cells`); see the module docstring."""
     start = time.perf_counter()
     why_not = inexpressible(scene)
     if why_not:
@@ -516,6 +551,7 @@ def check_scene(scene: Scene, variant: str, reason: str = "", *, max_spp: int = 
     statistical, z_images = statistical_check(z_base, reference_rgb, variant, max_spp=max_spp, pilot_spp=pilot_spp,
                                               seed=seed, declaration=z_declaration)
     delta_e, flip_mean = perceptual(ours, theirs)
+    mutant_results = mutant_cells(base, variant, ours, theirs, mutants)
 
     summary = {
         "variant": variant,
@@ -544,6 +580,7 @@ def check_scene(scene: Scene, variant: str, reason: str = "", *, max_spp: int = 
         "flip_mean": flip_mean,
         "centres_seconds": centre_timing.wall,
         "centres_compile_seconds": centre_timing.compile,
+        "mutants": mutant_results,
     }
     deterministic = summary["unexplained_pixels"] == 0
     summary["passed"] = None if deterministic and statistical["statistical_passed"] is None else bool(
@@ -618,6 +655,11 @@ def write_markdown(folder: Path, results: dict[str, ShadingCheck], variant: str,
             folder.mkdir(parents=True, exist_ok=True)
             (write_png if image_name.endswith(".png") else write_exr)(path, image)
             lines.append(f"|  | `{path.name}` |  |  |  |  |  |  |  |  |  |  |")
+    lines += ["", "## Mutants of the reference", "",
+              "Each mutant (`validation/mutants.py`) is a one-line bug swapped into the reference, or one channel's "
+              "Lambert weight changed in the scene it renders; Mitsuba's side is unchanged. Comparison 1 rejects it "
+              "(✗) where it leaves a pixel unexplained; · : it changes no pixel of our image.", "",
+              *matrix_markdown({name: check.summary for name, check in results.items() if check.summary["expressible"]})]
     write_text(folder / "shading.md", "\n".join(lines) + "\n")
 
 

@@ -1,0 +1,227 @@
+"""Mutants of the reference: realistic one-line bugs, and whether the checks against Mitsuba reject them.
+
+A check that passes the reference says little until it is seen to fail a
+wrong renderer. Each :class:`Mutant` here is one bug a developer could
+really write, applied by swapping one equation function of the reference
+through its module (``unittest.mock.patch.object`` on ``reference.equations.*``,
+``reference.camera``, ``reference.dynamic_range`` or ``reference.post``; both
+backends look each one up at render time), or, for the per-channel controls,
+one weight of one channel changed in the scene our renderer is given.
+Mitsuba's side is never changed. The validation commands run every mutant
+on every scene (:func:`mutated`) and record, per scene, whether the mutant
+changes our image at all and whether the check rejects it: the kill matrix.
+
+A mutant that changes no pixel of any scene is *equivalent* there (it cannot
+be seen by any check); one that changes pixels and is rejected by no scene is
+a *blind spot* of the validation. :data:`MUTANTS` says, for each, what its
+bug is and what it is expected to show.
+
+Examples
+--------
+>>> [m.name for m in MUTANTS][:3]
+['farther_root', 'strict_discriminant', 'exponent_plus_one']
+>>> import reference.equations.shading as shading
+>>> with mutated(MUTANTS_BY_NAME["exponent_plus_one"]):
+...     float(shading.specular_report((0.0, 0.0, 1.0), (0.0, 0.5, 0.5), 3.0))
+0.0625
+>>> float(shading.specular_report((0.0, 0.0, 1.0), (0.0, 0.5, 0.5), 3.0))
+0.125
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+from contextlib import ExitStack, contextmanager
+from dataclasses import dataclass, replace
+
+from reference.equations.ops import NUMPY
+from reference.equations.vectors import dot
+from reference.scene import Scene
+
+
+@dataclass(frozen=True)
+class Mutant:
+    """One bug: ``name``, what it does (``bug``), the functions it swaps and the scene change it makes, and,
+    where no check can see it, why (``unseen``).
+
+    ``patches``: ``(module, attribute, make)``, ``make(original)`` returning
+    the function put in its place. ``scene``: a change of the scene our
+    renderer is given (the per-channel controls), or ``None``.
+    """
+
+    name: str
+    bug: str
+    patches: tuple = ()
+    scene: object = None
+    unseen: str = ""
+
+
+def _quadratic_report(sx, sy, A, B, C, r, ops):
+    """The report's ``a``, ``b`` and discriminant, in the slopes' precision."""
+    A, B, C, r = (ops.cast(v, sx) for v in (A, B, C, r))
+    a = sx * sx + sy * sy + 1
+    b = -2 * A * sx - 2 * B * sy - 2 * C
+    return a, b, b * b - 4 * a * (A * A + B * B + C * C - r * r)
+
+
+def _farther_root(original):
+    def hit(sx, sy, A, B, C, r, ops=NUMPY):
+        with ops.quiet():
+            a, b, disc = _quadratic_report(sx, sy, A, B, C, r, ops)
+            z = (-b + ops.sqrt(ops.where(disc >= 0, disc, 0))) / (2 * a)  # the bug: + for -
+            return ops.where((disc >= 0) & (z >= 0), z, math.inf)
+    return hit
+
+
+def _strict_discriminant(original):
+    def hit(sx, sy, A, B, C, r, ops=NUMPY):
+        with ops.quiet():
+            a, b, disc = _quadratic_report(sx, sy, A, B, C, r, ops)
+            z = (-b - ops.sqrt(ops.where(disc > 0, disc, 0))) / (2 * a)
+            return ops.where((disc > 0) & (z >= 0), z, math.inf)  # the bug: > for >=
+    return hit
+
+
+def _exponent_plus_one(original):
+    return lambda w_camera, reflected, k, ops=NUMPY: original(w_camera, reflected, k + 1, ops)
+
+
+def _lambert_unclamped(original):
+    return lambda n, w_light, ops=NUMPY: dot(n, w_light)  # the bug: no max(0, .)
+
+
+def _reflected_flipped(original):
+    return lambda n, w_light: tuple(-c for c in original(n, w_light))
+
+
+def _range_plus_one(original):
+    def scale(settings, light_count):
+        if settings.dynamic_range == "lights":
+            return 1.0 / (light_count + 1)  # the bug: lights + 1
+        return original(settings, light_count)
+    return scale
+
+
+def _band_shifted(original):
+    def stripes(n, axis, count, low, high, ops=NUMPY):
+        k = ops.minimum(count - 1, ops.floor((dot(n, axis) + 1) / 2 * count)) + 1  # the bug: + 1
+        return ops.where(k - 2 * ops.floor(k / 2) == 0, high, low)
+    return stripes
+
+
+def _no_flip(original):
+    return lambda array: array
+
+
+def _yaw_flipped(original):
+    return lambda yaw, pitch, roll: original(-yaw, pitch, roll)
+
+
+def _own_sphere_shadows(original):
+    return lambda blocker, which: True  # the bug: the point's own sphere is tested too
+
+
+def _channel_lambert(channel: int, factor: float = 1.001):
+    def perturb(scene: Scene) -> Scene:
+        def one(weights):
+            return tuple(w * factor if c == channel else w for c, w in enumerate(weights))
+        return replace(scene, spheres=tuple(replace(s, lambert=one(s.lambert)) for s in scene.spheres))
+    return perturb
+
+
+HIT = "reference.equations.hit"
+SHADING = "reference.equations.shading"
+
+#: Every mutant the validation commands run, in the order of the kill matrix.
+MUTANTS = (
+    Mutant("farther_root", "the farther root of the quadratic chosen",
+           ((HIT, "hit_report", _farther_root), (HIT, "hit_stable", _farther_root))),
+    Mutant("strict_discriminant", "`>` for `>=` in the discriminant test (a tangent ray culled)",
+           ((HIT, "hit_report", _strict_discriminant), (HIT, "hit_stable", _strict_discriminant)),
+           unseen="equivalent at any finite precision of comparison: it changes only rays whose discriminant is "
+                  "exactly 0, and a tangent ray's verdict lies within the rounding bound of either answer, so no "
+                  "check against another renderer can decide it (no pixel centre of these scenes is one)"),
+    Mutant("exponent_plus_one", "the specular exponent k + 1",
+           ((SHADING, "specular_report", _exponent_plus_one), (SHADING, "specular_stable", _exponent_plus_one))),
+    Mutant("lambert_unclamped", "the Lambert term not clamped at 0", ((SHADING, "lambertian", _lambert_unclamped),)),
+    Mutant("reflected_flipped", "the reflected vector's sign flipped", ((SHADING, "reflect", _reflected_flipped),)),
+    Mutant("range_lights_plus_one", "dynamic range 1/(lights + 1)",
+           (("reference.dynamic_range", "dynamic_range_scale", _range_plus_one),)),
+    Mutant("stripe_band_shifted", "a stripe band shifted by one",
+           (("reference.equations.albedo", "stripes", _band_shifted),)),
+    Mutant("flip_left_out", "the vertical flip left out", (("reference.post", "flip", _no_flip),)),
+    Mutant("yaw_sign_flipped", "the camera's yaw sign flipped",
+           (("reference.camera", "world_from_camera_rotation", _yaw_flipped),)),
+    Mutant("own_sphere_shadows", "a shadow ray that tests its own sphere",
+           (("reference.equations.shadow", "may_shadow", _own_sphere_shadows),),
+           unseen="equivalent in the reference: a light counts only where n.l > 0, and there the segment leaves "
+                  "the point's own sphere, which segment_blocked counts as a blocker only if the point is inside "
+                  "it by more than a rounding; testing it changes no pixel"),
+    *(Mutant(f"lambert_{colour}_x1.001", f"the {colour} Lambert weight alone 0.1 % high (a per-channel control)",
+             scene=_channel_lambert(c)) for c, colour in enumerate(("red", "green", "blue"))),
+)
+MUTANTS_BY_NAME = {m.name: m for m in MUTANTS}
+
+
+@contextmanager
+def mutated(mutant: Mutant):
+    """Within the block, the reference renders with ``mutant``'s functions swapped in (scene changes aside:
+    :func:`our_scene`)."""
+    from unittest import mock
+
+    with ExitStack() as stack:
+        for module_name, attribute, make in mutant.patches:
+            module = importlib.import_module(module_name)
+            stack.enter_context(mock.patch.object(module, attribute, make(getattr(module, attribute))))
+        yield mutant
+
+
+def our_scene(mutant: Mutant, scene: Scene) -> Scene:
+    """The scene our renderer is given under ``mutant`` (Mitsuba is always given ``scene``)."""
+    return mutant.scene(scene) if mutant.scene is not None else scene
+
+
+def verdict(changed: int, rejected: bool) -> str:
+    """One cell of the kill matrix: ``rejected``, ``unchanged`` (the mutant changes no pixel) or ``accepted``."""
+    return "rejected" if rejected else ("unchanged" if changed == 0 else "accepted")
+
+
+def summary(records: dict[str, dict], field: str = "mutants") -> dict[str, dict]:
+    """Per mutant over the scenes' records: the scenes that reject it, those it changes, and its class.
+
+    ``equivalent`` where it changes no pixel of any scene; ``blind spot``
+    where it changes some and no scene rejects it; else ``rejected``.
+    """
+    out = {}
+    for mutant in MUTANTS:
+        cells = {scene: r[field][mutant.name] for scene, r in records.items() if mutant.name in (r.get(field) or {})}
+        rejecting = [s for s, c in cells.items() if c["rejected"]]
+        changed = [s for s, c in cells.items() if c["changed_pixels"]]
+        kind = "rejected" if rejecting else ("blind spot" if changed else "equivalent")
+        out[mutant.name] = {"bug": mutant.bug, "rejected_by": rejecting, "changes": changed, "class": kind,
+                            "unseen": mutant.unseen}
+    return out
+
+
+#: One cell of the Markdown kill matrix per verdict.
+CELL = {"rejected": "✗", "unchanged": "·", "accepted": "**pass**"}
+
+
+def matrix_markdown(records: dict[str, dict], field: str = "mutants") -> list[str]:
+    """The kill matrix as Markdown lines: a row per scene, a column per mutant (✗ rejected, · unchanged,
+    **pass**: changed and not rejected), then each mutant's class over all scenes."""
+    names = [m.name for m in MUTANTS]
+    lines = ["| scene | " + " | ".join(f"`{n}`" for n in names) + " |", "|---|" + "---|" * len(names)]
+    for scene, record in records.items():
+        cells = record.get(field) or {}
+        lines.append(f"| {scene} | " + " | ".join(
+            CELL[verdict(cells[n]["changed_pixels"], cells[n]["rejected"])] if n in cells else "—" for n in names) + " |")
+    classes = summary(records, field)
+    lines.append("| **class** | " + " | ".join(classes[n]["class"] for n in names) + " |")
+    return lines
+
+
+def cell(changed: int, rejected: bool) -> dict:
+    """One scene's record of one mutant: the pixels it changes in our render, and whether the check rejects it."""
+    return {"changed_pixels": int(changed), "rejected": bool(rejected)}
