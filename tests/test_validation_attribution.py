@@ -177,3 +177,13 @@ def test_the_shading_check_records_and_renders_its_declarations(chosen_variant, 
     assert summary["attribution"]["pixel centres"]["integrator"] == ["ours `all_lights`"]
     assert summary["attribution"]["pixel centres"]["bsdf"] == ["ours `lambert_phong`"]
     assert summary["shadows_compared"] == ("on" if scene.render.shadows else "off")
+
+
+def test_the_benchmarks_mitsuba_rows_are_the_declared_ones():
+    """bench's Mitsuba rows run the integrators the bench declarations name, on the scenes the table counts."""
+    from validation import bench
+
+    rows = [r for r in bench.RENDERERS if r.renderer == "mitsuba"]
+    assert {r.integrator for r in rows} == {attribution.bench(r.integrator).integrator.name for r in rows}
+    assert {r.integrator: r.equal_work for r in rows} == {"all_lights": True, "direct": False}
+    assert all(dict(attribution.bench("all_lights").options)["shadows"] for _ in rows)
