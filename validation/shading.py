@@ -246,24 +246,29 @@ def deterministic_bound(scene: Scene, variant: str, image: np.ndarray, discrepan
     return arithmetic + geometric
 
 
-def normal_discrepancy(scene: Scene, mitsuba_side: Scene | None = None) -> Discrepancy:
+def mitsuba_hits(scene: Scene):
+    """Mitsuba's nearest front-facing hits of our pixel-centre rays of ``scene`` (:func:`trace_front`)."""
+    import mitsuba as mi
+
+    rays = primary_rays(scene)
+    mi_scene = mi.load_dict(to_mitsuba_dict(scene, attribution.geometry(scene)))
+    return trace_front(mi, mi_scene, rays.origin, rays.direction.reshape(-1, 3))
+
+
+def normal_discrepancy(scene: Scene, mitsuba_side: Scene | None = None, hits=None) -> Discrepancy:
     """Mitsuba's hits of our pixel-centre rays against ours: see :class:`Discrepancy`.
 
     Mitsuba's normal is that of ``scene.ray_intersect`` on our pixel-centre
     rays (:func:`validation.mitsuba_trace.trace_front`); where Mitsuba hits
     another sphere or none (a silhouette or a tie, which :func:`explain`
     decides by the bound of the hit) the angle is 0.
-    ``mitsuba_side``: the scene Mitsuba is given, if not ``scene`` (negative controls).
+    ``mitsuba_side``: the scene Mitsuba is given, if not ``scene`` (negative controls);
+    ``hits``: its :func:`mitsuba_hits`, if already traced.
     """
-    import mitsuba as mi
-
-    rays = primary_rays(scene)
     ours = render(scene, outputs=("sphere", "normal"))
     if not scene.spheres:
         return Discrepancy(ours.sphere, ours.sphere, np.zeros(ours.sphere.shape))
-    theirs_scene = scene if mitsuba_side is None else mitsuba_side
-    mi_scene = mi.load_dict(to_mitsuba_dict(theirs_scene, attribution.geometry(theirs_scene)))
-    hits = trace_front(mi, mi_scene, rays.origin, rays.direction.reshape(-1, 3))
+    hits = mitsuba_hits(scene if mitsuba_side is None else mitsuba_side) if hits is None else hits
     n, m = ours.sphere.shape
     mitsuba_sphere = hits.index.reshape(n, m)
     same = mitsuba_sphere == ours.sphere
@@ -402,19 +407,19 @@ class CentreComparison:
 
 
 def compare_centres(scene: Scene, variant: str, ours: np.ndarray, theirs: np.ndarray | None = None,
-                    mitsuba_side: Scene | None = None) -> CentreComparison:
+                    mitsuba_side: Scene | None = None, hits=None) -> CentreComparison:
     """Mitsuba's every-light image at pixel centres against ``ours``, each pixel beyond the bound explained or not.
 
     ``scene`` is the comparable scene (:func:`comparable`) and ``ours`` its
     image; ``theirs`` Mitsuba's image (:func:`validation.mitsuba_render.render_centres`,
     rendered here if not given); ``mitsuba_side``, if given, is what Mitsuba
     renders instead (negative controls: a blocker moved by a pixel must leave
-    pixels unexplained).
+    pixels unexplained); ``hits``, if given, Mitsuba's :func:`mitsuba_hits` of it.
     """
     if theirs is None:
         theirs = render_centres(scene if mitsuba_side is None else mitsuba_side)
     error = np.abs(theirs - ours)
-    discrepancy = normal_discrepancy(scene, mitsuba_side)
+    discrepancy = normal_discrepancy(scene, mitsuba_side, hits)
     bound = deterministic_bound(scene, variant, ours, discrepancy)
     return CentreComparison(theirs, error, bound, discrepancy, explain(scene, variant, error, bound, discrepancy))
 
@@ -430,6 +435,7 @@ def mutant_cells(base: Scene, variant: str, ours: np.ndarray, theirs: np.ndarray
     one that leaves a pixel unexplained is rejected.
     """
     cells = {}
+    hits = mitsuba_hits(base) if mutants and base.spheres else None
     for mutant in mutants:
         mine_scene = our_scene(mutant, base)
         with mutated(mutant):
@@ -437,7 +443,7 @@ def mutant_cells(base: Scene, variant: str, ours: np.ndarray, theirs: np.ndarray
             changed = int(np.count_nonzero(np.any(mine != ours, axis=-1))) if mine.shape == ours.shape else ours.size
             rejected = False
             if changed:
-                compared = compare_centres(mine_scene, variant, mine, theirs, mitsuba_side=base)
+                compared = compare_centres(mine_scene, variant, mine, theirs, mitsuba_side=base, hits=hits)
                 rejected = bool(np.any(compared.explanation.codes < 0))
         cells[mutant.name] = cell(changed, rejected)
     return cells
