@@ -11,14 +11,14 @@ whether the scene's spheres are shaded at all, how shadows are set, and, per
 sphere and light, the plugin :func:`bsdf_of`, :func:`texture_of`,
 :func:`emitter_of` and :func:`ambient_of` choose. :func:`uses` lists the parts
 a check uses on a scene; :func:`table_rows` counts them over a set of scenes,
-the table the README and the paper show (``paper/tables.py: attribution``).
+the table the README and the paper show (``paper/tables.py: attribution_table``).
 
 Examples
 --------
 >>> from reference.scenefile import scene_from_dict
 >>> scene = scene_from_dict({"spheres": [{"center": [0, 0, 5], "radius": 1, "specular": 0.5}],
 ...                          "lights": [{"direction": [0, 0, -1]}]}, "<doc>")
->>> [str(part) for part in uses(pixel_centres(scene))["bsdf"]]
+>>> [str(part) for part in uses(pixel_centres(scene), scene)["bsdf"]]
 ['ours `lambert_phong`']
 >>> str(pixel_centres(scene).integrator), pixel_centres(scene).shadows
 ('ours `all_lights`', 'the scene’s own')
@@ -125,6 +125,8 @@ class Declaration:
         return {"type": self.wrapper.name, "nested": inner} if self.wrapper is not None else inner
 
 
+#: Where our ``all_lights`` renders, Mitsuba's shadow rays are traced only for a scene with shadows.
+SHADOW_RAYS_NOTE = ("intersection", "shadow rays only where the scene has shadows")
 #: Why Mitsuba's ``direct`` renders with shadows on whatever the scene says.
 DIRECT_SHADOWS = "on (Mitsuba’s `direct` always traces shadow rays; it is chosen only where that changes no pixel)"
 
@@ -152,7 +154,7 @@ def geometry(scene: Scene) -> Declaration:
 def pixel_centres(scene: Scene) -> Declaration:
     """``raycast validate shading``, comparison 1: every light at pixel centres, the scene's own shadows."""
     return Declaration("pixel centres", ALL_LIGHTS, options=(("shadows", bool(scene.render.shadows)),),
-                       notes=(("intersection", "shadow rays only where the scene has shadows"),))
+                       notes=(SHADOW_RAYS_NOTE,))
 
 
 def ztest(scene: Scene) -> Declaration:
@@ -172,7 +174,7 @@ def ztest(scene: Scene) -> Declaration:
     else:
         return Declaration("z-test", DIRECT, shadows=DIRECT_SHADOWS, wrapper=MOMENT)
     return Declaration("z-test", ALL_LIGHTS, options=(("shadows", bool(scene.render.shadows)),), wrapper=MOMENT,
-                       notes=(("integrator", reason),))
+                       notes=(("integrator", reason), SHADOW_RAYS_NOTE))
 
 
 def spectral(scene: Scene) -> Declaration:
