@@ -42,7 +42,7 @@ from . import attribution
 from .bounds import SAFETY_FACTOR, Margins, Roundoff, at_sphere, margins
 from .mitsuba_scene import NEAR_CLIP, scene_extent, to_mitsuba_dict
 from .mitsuba_trace import sensor_rays, trace_front
-from .mutants import MUTANTS, cell, matrix_markdown, mutated, our_scene
+from .mutants import MUTANTS, cell, matrix_markdown, mutated, our_scene, rejected_text
 from .rays import contains_camera, primary_rays
 from .records import FLAG, NUMBER, OBJECT, TEXT, Field, Schema, write_text
 from .runner import RUN_FIELDS, run_checks
@@ -354,7 +354,7 @@ def write_markdown(folder: Path, results: dict[str, GeometryCheck], variant: str
 def _describe(name: str, s: dict) -> str:
     return (f"{name}: {'pass' if s['passed'] else 'FAIL'} ({s['mask_disagreements']} mask, "
             f"{s['sphere_disagreements']} sphere disagreements, {s['unexplained_disagreements']} unexplained; "
-            f"max rel z {s['max_rel_z_error']:.1e}; {s['seconds']:.2f} s)")
+            f"max rel z {s['max_rel_z_error']:.1e}; {rejected_text(s['mutants'])}; {s['seconds']:.2f} s)")
 
 
 def main(args) -> int:

@@ -225,3 +225,13 @@ def matrix_markdown(records: dict[str, dict], field: str = "mutants") -> list[st
 def cell(changed: int, rejected: bool) -> dict:
     """One scene's record of one mutant: the pixels it changes in our render, and whether the check rejects it."""
     return {"changed_pixels": int(changed), "rejected": bool(rejected)}
+
+
+def rejected_text(cells: dict) -> str:
+    """A scene's mutants in a few words: how many its check rejects, of how many that change its render.
+
+    >>> rejected_text({"a": cell(3, True), "b": cell(0, False), "c": cell(2, False)})
+    'rejects 1 of 2 mutants that change it'
+    """
+    changing = [c for c in cells.values() if c["changed_pixels"]]
+    return f"rejects {sum(c['rejected'] for c in changing)} of {len(changing)} mutants that change it"

@@ -68,7 +68,7 @@ from .bounds import SAFETY_FACTOR, Roundoff, at_sphere, margins, segment_margins
 from .mitsuba_render import load_direct, render_centres, render_raw
 from .mitsuba_scene import to_mitsuba_dict
 from .mitsuba_trace import trace_front
-from .mutants import MUTANTS, cell, matrix_markdown, mutated, our_scene
+from .mutants import MUTANTS, cell, matrix_markdown, mutated, our_scene, rejected_text
 from .perceptual import perceptual
 from .rays import contains_camera, primary_rays, toward_light_rows
 from .records import FLAG, LIST, NUMBER, OBJECT, TEXT, Field, Schema, write_text
@@ -675,7 +675,7 @@ def _describe(name: str, s: dict) -> str:
     verdict = {True: "pass", False: "FAIL", None: "NOT TESTED"}[s["passed"]]
     return (f"{name}: {verdict} (max abs error {s['deterministic_max_abs_error']:.1e}, "
             f"{s['unexplained_pixels']} unexplained; {_statistical_text(s)} at {s['spp']} spp, "
-            f"min detectable bias {_bias_text(s)}; {s['seconds']:.1f} s)")
+            f"min detectable bias {_bias_text(s)}; {rejected_text(s['mutants'])}; {s['seconds']:.1f} s)")
 
 
 def main(args) -> int:
