@@ -82,7 +82,7 @@ PARTS = {
                     keep=("contact_sheet.png", "manifest.json")),
     "geometry": Part(("validate", "geometry"), ("geometry_summary.md", "geometry.md"), VALIDATION_SCENES),
     "shading": Part(("validate", "shading"), ("shading_summary.md", "shading.md", "exceptions.md", "mutants.md",
-                                                     "mutants_summary.md"), VALIDATION_SCENES),
+                                                     "kill_matrix.md", "mutants_summary.md"), VALIDATION_SCENES),
     "convergence": Part(("convergence",), ("convergence.md", "convergence_methods.md", "convergence_equal_error.md",
                                            "convergence_points.md", "convergence.png"), CONVERGENCE_SCENES),
     "stability": Part(("stability",), ("stability.md", "stability_cases.md", "stability_z.md",
@@ -242,6 +242,7 @@ def part_files(part: str, rows: object, data: Path) -> dict[str, object]:
         return {"shading_summary.md": sentences.shading_paragraph(rows), "shading.md": tables.shading_table(rows),
                 "exceptions.md": tables.exceptions_table(geometry_rows, rows),
                 "mutants.md": tables.mutants_table(geometry_rows, rows),
+                "kill_matrix.md": tables.kill_matrix_table(geometry_rows, rows),
                 "mutants_summary.md": sentences.mutants_paragraph(tables.mutant_classes(geometry_rows, rows))}
     if part == "stability":
         cases = rows["cases"]

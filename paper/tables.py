@@ -544,3 +544,29 @@ def mutants_table(geometry_rows: list[dict] | None, shading_rows: list[dict]) ->
                "scene, is in the commands' reports and JSON.")
     return markdown_table(("Mutant", "Bug", "Geometry rejects on", "Shading rejects on", "Changes (scenes)",
                            "Class", "Why no scene rejects it"), body, caption)
+
+
+def kill_matrix_table(geometry_rows: list[dict] | None, shading_rows: list[dict]) -> str:
+    """The kill matrix, scene by scene: per mutant, G where the geometry check rejects it, S where the shading
+    check does, · where it changes nothing either check sees, and **pass** where it changes the scene's render
+    and neither check rejects it."""
+    from validation.mutants import MUTANTS
+
+    geometry_by = {r["scene"]: r.get("mutants") or {} for r in geometry_rows or () if "skipped" not in r}
+    shading_by = {r["scene"]: r.get("mutants") or {} for r in shading_rows if "skipped" not in r}
+    scenes = list(dict.fromkeys([*geometry_by, *shading_by]))
+    body = []
+    for scene in scenes:
+        cells = []
+        for mutant in MUTANTS:
+            found = [(mark, by[scene][mutant.name]) for mark, by in (("G", geometry_by), ("S", shading_by))
+                     if mutant.name in by.get(scene, {})]
+            marks = "".join(mark for mark, c in found if c["rejected"])
+            changed = any(c["changed_pixels"] for _, c in found)
+            cells.append(marks or ("**pass**" if changed else ("·" if found else "–")))
+        body.append((f"`{scene}`", *cells))
+    caption = ("The kill matrix: for each scene of `raycast validate` and each mutant of the reference, G where the "
+               "geometry check rejects it, S where the pixel-centre shading check does, · where the mutant changes "
+               "nothing the checks compare, **pass** where it changes the render and no check rejects it, – where "
+               "it was not run.")
+    return markdown_table(("Scene", *(f"`{m.name}`" for m in MUTANTS)), body, caption)

@@ -260,6 +260,9 @@ EXPECTED = [
                    "`synthetic_b` | 2 | rejected |  |"),
     ("mutants.md", "| `strict_discriminant` | `>` for `>=` in the discriminant test (a tangent ray culled) | none | "
                    "none | 0 | equivalent | equivalent at any finite precision"),
+    # synthetic_a: farther_root rejected by both commands, the rest by shading; own_sphere_shadows changes it
+    ("kill_matrix.md", "| `synthetic_a` | GS | · | S | S | S | S | S | S | S | **pass** | S | S | S |"),
+    ("kill_matrix.md", "| `synthetic_d` | – | – |"),  # no mutant run on it
     ("shading_summary.md", "Tested means seeing a uniform scaling of 0.01: no scene untested.\n"),
     ("shading_summary.md", "1 constant image compared exactly (`synthetic_d`)"),
     ("shading_summary.md", "compared on 3 scenes (1 not expressible in Mitsuba: `synthetic_c`)"),
