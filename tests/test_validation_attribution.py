@@ -131,8 +131,8 @@ def test_no_docstring_of_validation_gives_mitsuba_our_code():
 
 def test_the_table_counts_the_report_figures_specular_bsdf_as_ours(rows):
     count, scenes = share(rows, "pixel centres", "bsdf", "lambert_phong")
-    assert count >= len(FIGURE_SCENES) and scenes == len(generate.scene_files(generate.VALIDATION_SCENES)) - 1
-    assert share(rows, "geometry", "bsdf", "lambert_phong") == (0, scenes + 1)  # bare spheres
+    assert count >= len(FIGURE_SCENES) and scenes == len(generate.scene_files(generate.VALIDATION_SCENES))
+    assert share(rows, "geometry", "bsdf", "lambert_phong") == (0, scenes)  # bare spheres
 
 
 

@@ -47,3 +47,13 @@ def test_the_ztest_keeps_direct_only_where_forced_shadows_change_no_pixel(mi, ch
     lit_front = replace(rim, lights=(replace(rim.lights[0], direction=(0.0, 0.0, -1.0)),))
     assert attribution.ztest(lit_front).integrator == attribution.DIRECT
     assert shading.forces_shadows(attribution.ztest(lit_front))
+
+
+def test_all_lights_steps_over_back_faces_as_trace_front_does():
+    from validation import all_lights, mitsuba_trace
+
+    assert all_lights.STEP == mitsuba_trace.STEP
+    inside = scene_from_dict({"spheres": [{"center": [0, 0, 0.5], "radius": 3}, {"center": [0, 0, 2], "radius": 0.5}],
+                              "lights": [{"direction": [0, 0, -1]}]}, "<test>")
+    assert dict(attribution.pixel_centres(inside).options)["front_steps"] == 1
+    assert "front_steps" not in dict(attribution.pixel_centres(_rim_lit()).options)

@@ -363,12 +363,18 @@ def test_scalar_variant_agrees_on_a_small_scene():
     assert summary["statistical_status"] in ("passed", "not tested"), summary  # 16 x 16 pixels: little power
 
 
-def test_camera_inside_a_sphere_is_reported_as_not_expressible(mi, chosen_variant):
+def test_camera_inside_a_sphere_is_compared_with_its_back_faces_stepped_over(mi, chosen_variant):
+    """The report culls the sphere around the camera; all_lights steps over its inside wall, so both sides
+    see the small sphere inside it, and nothing else."""
     scene = scene_from_dict({"camera": {"resolution": [8, 8]},
                              "spheres": [{"center": [0, 0, 0.5], "radius": 3}, {"center": [0, 0, 2], "radius": 0.5}],
                              "lights": [{"direction": [0, 0, -1]}]}, "<test>")
-    summary = shading.check_scene(scene, chosen_variant[0], mutants=()).summary
-    assert summary["expressible"] is False and "inside sphere 0" in summary["why_not"]
+    summary = shading.check_scene(scene, chosen_variant[0], max_spp=TEST_SPP, our_samples=TEST_OUR_SAMPLES,
+                                  mutants=()).summary
+    assert summary["expressible"] is True and summary["unexplained_pixels"] == 0
+    assert summary["statistical_integrator"] == "all_lights" and "inside wall" in summary["statistical_note"]
+    assert summary["passed"] is not False
+    assert np.count_nonzero(render(shading.comparable(scene)).image) > 0
 
 
 def test_render_direct_is_comparable_to_our_image(mi):

@@ -11,6 +11,10 @@ each emitter's ``sample_direction``, the shadow ray ``scene.ray_test`` of
 ``si.emitter(scene).eval``). Emission does not light other spheres here: the
 report's ambient belongs to its own sphere. ``shadows = false`` (the
 scene's own setting, :mod:`validation.attribution`) traces no shadow ray.
+``front_steps = n`` steps over up to ``n`` back-facing hits, as
+:func:`validation.mitsuba_trace.trace_front` does: with the camera inside
+``n`` spheres, the report's visible surface is the nearest front-facing hit
+(it culls a sphere whose closer root is behind the camera).
 
 This integrator is ours, not Mitsuba's: where it renders, Mitsuba computes
 the camera rays, the intersections, the shadow rays and its emitters' and
@@ -27,6 +31,8 @@ from __future__ import annotations
 
 #: The plugin name used in scene dictionaries.
 NAME = "all_lights"
+#: Relative step past a back-facing hit (as :data:`validation.mitsuba_trace.STEP`).
+STEP = 1e-4
 
 
 def register() -> None:
@@ -40,9 +46,22 @@ def register() -> None:
         def __init__(self, props):
             mi.SamplingIntegrator.__init__(self, props)
             self.shadows = bool(props.get("shadows", True))
+            self.front_steps = int(props.get("front_steps", 0))
+
+        def front(self, scene, ray, active):
+            """The nearest front-facing hit: up to ``front_steps`` back faces stepped over along the ray."""
+            si = scene.ray_intersect(mi.Ray3f(ray), active)
+            for _ in range(self.front_steps):
+                back = mi.Bool(active) & si.is_valid() & (dr.dot(si.n, ray.d) > 0)
+                if scalar and not back:
+                    break
+                t = dr.norm(si.p - ray.o)
+                step = mi.Ray3f(ray.o + (t + STEP * (1 + t)) * ray.d, ray.d)
+                si = dr.select(back, scene.ray_intersect(step, back), si) if not scalar else scene.ray_intersect(step)
+            return si
 
         def sample(self, scene, sampler, ray, medium=None, active=True):
-            si = scene.ray_intersect(mi.Ray3f(ray), active)
+            si = self.front(scene, ray, active)
             valid = mi.Bool(active) & si.is_valid()
             if scalar and not valid:  # a miss has no shape to ask for its BSDF
                 return mi.Spectrum(0.0), valid, []

@@ -151,9 +151,18 @@ def geometry(scene: Scene) -> Declaration:
                               ("integrator", "hit position and shape index")))
 
 
+def _all_lights_options(scene: Scene, shadows: bool) -> tuple:
+    """``all_lights``' properties: its shadows, and, with the camera inside spheres, as many back faces to step
+    over (the report's visible surface is the nearest front-facing hit)."""
+    from .rays import contains_camera
+
+    inside = int(sum(contains_camera(scene))) if scene.spheres else 0
+    return (("shadows", bool(shadows)),) + ((("front_steps", inside),) if inside else ())
+
+
 def pixel_centres(scene: Scene) -> Declaration:
     """``raycast validate shading``, comparison 1: every light at pixel centres, the scene's own shadows."""
-    return Declaration("pixel centres", ALL_LIGHTS, options=(("shadows", bool(scene.render.shadows)),),
+    return Declaration("pixel centres", ALL_LIGHTS, options=_all_lights_options(scene, scene.render.shadows),
                        notes=(SHADOW_RAYS_NOTE,))
 
 
@@ -165,7 +174,11 @@ def ztest(scene: Scene) -> Declaration:
     samples), ambient on one of several spheres (``direct`` lets that emission
     light the others), or a scene with shadows off whose image shadows change.
     """
-    if len(scene.spheres) > 1 and any(any(s.ambient) for s in scene.spheres):
+    from .rays import contains_camera
+
+    if scene.spheres and any(contains_camera(scene)):
+        reason = "direct would see the inside wall of the sphere that contains the camera"
+    elif len(scene.spheres) > 1 and any(any(s.ambient) for s in scene.spheres):
         reason = "direct would let ambient emission light the other spheres"
     elif len(scene.lights) > 1:
         reason = "direct picks one light per sample: a 1 % bias would need far more samples"
@@ -173,8 +186,8 @@ def ztest(scene: Scene) -> Declaration:
         reason = "direct always traces shadow rays, and this scene has none"
     else:
         return Declaration("z-test", DIRECT, shadows=DIRECT_SHADOWS, wrapper=MOMENT)
-    return Declaration("z-test", ALL_LIGHTS, options=(("shadows", bool(scene.render.shadows)),), wrapper=MOMENT,
-                       notes=(("integrator", reason), SHADOW_RAYS_NOTE))
+    return Declaration("z-test", ALL_LIGHTS, options=_all_lights_options(scene, scene.render.shadows),
+                       wrapper=MOMENT, notes=(("integrator", reason), SHADOW_RAYS_NOTE))
 
 
 def spectral(scene: Scene) -> Declaration:

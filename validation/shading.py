@@ -35,8 +35,9 @@ where it has none); in the z-test where the integrator is ours. Shadows are
 forced on only where the z-test uses Mitsuba's ``direct``, which always traces
 shadow rays: :func:`validation.attribution.ztest` chooses ``direct`` only
 where that changes no pixel centre of our render (``shadow_pixels_changed``
-counts them). A sphere that contains the camera cannot be expressed: Mitsuba
-sees its inside wall, which the report culls.
+counts them). A camera inside a sphere, whose inside wall Mitsuba sees and
+the report culls, is compared through our ``all_lights`` stepping over back
+faces (``front_steps``).
 
 Who computes what is each comparison's declaration
 (:func:`validation.attribution.pixel_centres`, :func:`validation.attribution.ztest`),
@@ -93,11 +94,14 @@ def comparable(scene: Scene, samples: int = 1, shadows_forced: bool = False) -> 
 
 
 def inexpressible(scene: Scene) -> str:
-    """Why Mitsuba cannot render ``scene`` as the report does, or ``""``."""
-    inside = np.flatnonzero(contains_camera(scene))
-    if inside.size:
-        return (f"the camera is inside sphere {int(inside[0])}: the report culls it (closer root z < 0), "
-                "Mitsuba sees its inside wall")
+    """Why Mitsuba cannot render ``scene`` as the report does, or ``""``: no scene today.
+
+    A camera inside spheres was the one case (the report culls such a sphere,
+    Mitsuba sees its inside wall); the declarations now have our
+    :mod:`validation.all_lights` step over those back faces (``front_steps``), as
+    :func:`validation.mitsuba_trace.trace_front` does, so it is compared too.
+    """
+    del scene
     return ""
 
 
