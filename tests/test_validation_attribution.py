@@ -68,6 +68,10 @@ CLAIMS = {
         lambda rows: share(rows, "pixel centres", "integrator", "all_lights")[0] == rows["pixel centres"]["scenes"]
         and all(dict(attribution.pixel_centres(scene).options)["shadows"] == scene.render.shadows
                 for scene in (load_scene(p) for p in FIGURE_SCENES)),
+    ("README", "A sphere containing the camera (`geo_inside_sphere`) is compared in the shading check through"):
+        lambda rows: all(d.integrator == attribution.ALL_LIGHTS and dict(d.options)["front_steps"] == 1
+                         for d in (check(load_scene(ROOT / "validation" / "scenes" / "geo_inside_sphere.toml"))
+                                   for check in (attribution.pixel_centres, attribution.ztest))),
     ("README", "The translation: a Lambert-only sphere is Mitsuba's `diffuse`"):
         lambda rows: (attribution.POINT.owner, attribution.STRIPES.owner, attribution.PHONG.owner,
                       attribution.CONSTANT.owner, attribution.DIFFUSE.owner, attribution.AREA.owner)
