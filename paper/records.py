@@ -27,7 +27,7 @@ SHADING_FIELDS = shading.SCHEMA.pick(
     "variant", "deterministic_max_abs_error", "deterministic_mean_abs_error", "pixels_beyond_bound",
     "explained_silhouette", "explained_shadow_boundary", "explained_grazing", "unexplained_pixels",
     "deterministic_max_abs_error_inner", "spp", "constant_image", "ztest_pass_fraction", "ztest_required_fraction",
-    "min_detectable_bias", "ztest_power", "statistical_status", "negative_control_rejected",
+    "min_detectable_bias", "ztest_power", "target_bias", "statistical_status", "shadow_pixels_changed", "negative_control_rejected",
     "delta_e2000_mean", "flip_mean", "seconds",
 )
 STABILITY_FIELDS = stability.CASE.pick(
@@ -49,7 +49,8 @@ THROUGHPUT_FIELDS = bench.THROUGHPUT.pick("scene", "renderer", "variant", "devic
                                           "seconds", "seconds_spread", "rays_per_second", "reference_speedup",
                                           "reference_speedup_spread", "speedup_over_mitsuba",
                                           "speedup_over_mitsuba_spread", "max_abs_difference_to_mitsuba",
-                                          "max_abs_difference_to_reference", "cold_compile_seconds", "rounds")
+                                          "max_abs_difference_to_reference", "cold_compile_seconds", "rounds",
+                                          "camera_rays", "shadow_rays", "other_rays", "first_call_seconds")
 TARGET_FIELDS = bench.TARGET.pick("name", "value", "target", "status")
 
 #: Fields the paper also shows written as text (a hand-made target such as ">= 2x"), besides their kind.
@@ -203,7 +204,7 @@ def scene_rows(data: object, fields: tuple[Field, ...], source: str) -> list[dic
             rows.append({"scene": name, "skipped": skip_reason(record)})
         else:
             rows.append({"scene": name, **checked(record, fields, source, where),
-                         "passed": optional(record, "passed", bool)})
+                         "passed": optional(record, "passed", bool), "mutants": optional(record, "mutants", dict)})
     if not rows:
         raise DataError(source, "", "holds no scenes")
     return rows
@@ -310,6 +311,8 @@ def bench_rows(data: object, source: str) -> dict:
         "throughput": record_list(data, "throughput", THROUGHPUT_FIELDS, source),
         "targets": record_list(data, "targets", TARGET_FIELDS, source),
         "scaling": top_field(data, "scaling", source),
+        "resolution": top_field(data, "resolution", source),
+        "scenes": top_field(data, "scenes", source),
     }
 
 

@@ -414,3 +414,159 @@ def _flat(value: object) -> object:
     if isinstance(value, dict):
         return ", ".join(f"{_title(k)}: {number_text(_flat(v))}" for k, v in value.items())
     return value
+
+
+def _parts_text(parts: list, scenes: int) -> str:
+    """One component's cell: each part with the share of scenes it is used on where not all, and the note."""
+    texts = []
+    note = ""
+    for part, count, note in parts:
+        texts.append(str(part) + ("" if count == scenes else f" ({number_text(count)} of {number_text(scenes)})"))
+    return "; ".join(texts) + (f" — {note}" if note else "")
+
+
+def attribution_table(rows: list[dict]) -> str:
+    """Who computes what (:func:`validation.attribution.table_rows`): per check, per component, Mitsuba's part or ours."""
+    from validation.attribution import COMPONENTS
+
+    header = ("Check", "Scenes", *COMPONENTS.values(), "Shadows compared")
+    body = [(row["check"], row["scenes"], *(_parts_text(row[key], row["scenes"]) for key in COMPONENTS),
+             row["shadows"]) for row in rows]
+    caption = ("Who computes what in each check against Mitsuba 3, generated from the declarations the checks build "
+               "their Mitsuba scenes from (`validation/attribution.py`): “Mitsuba” is a built-in plugin of Mitsuba "
+               "3, “ours” code of this project (a Python plugin run by Mitsuba, or our scaling of its film); where a "
+               "part serves only some of the check's scenes, on how many. Where ours computes a component, Mitsuba "
+               "checks only what surrounds it.")
+    return markdown_table(header, body, caption)
+
+
+def equal_work_table(bench: dict, purposes: dict[str, str] | None = None) -> str:
+    """The equal-work rows: rays each side traces, and warm and cold times side by side."""
+    header = ("Scene", "Renderer", "Variant", "Integrator", "Camera rays", "Shadow rays", "Other rays",
+              "Warm median (s)", "First call (s)", "Compile, empty cache (s)", "Cold: compile + warm (s)")
+    body = []
+    for r in bench["throughput"]:
+        if not r["equal_work"] or r["renderer"] not in ("reference", "mitsuba"):
+            continue
+        cold = None if r["cold_compile_seconds"] is None else r["cold_compile_seconds"] + r["seconds"]
+        body.append((f"`{r['scene']}`", r["renderer"], f"`{r['variant']}`", f"`{r['integrator']}`", r["camera_rays"],
+                     r["shadow_rays"], r["other_rays"], r["seconds"], r["first_call_seconds"],
+                     r["cold_compile_seconds"], cold))
+    from .sentences import machine_text
+
+    purposes = purposes or {}
+    scenes = "; ".join(f"`{name}`" + (f", {purposes[name]}" if purposes.get(name) else "") for name in bench["scenes"])
+    caption = (f"Equal work (the same image, every light at each pixel centre with shadows) at "
+               f"{number_text(bench['resolution'])} pixels on the longer side, one sample per pixel ({scenes}): the "
+               "rays each renderer traces, the median time with the kernel cache warm, the first call's time, and, "
+               "for the drjit backend, the compile with an empty kernel cache and that compile plus a warm render. "
+               f"Measured on {machine_text(bench['machine'])}.")
+    return markdown_table(header, body, caption)
+
+
+def exceptions_table(geometry_rows: list[dict] | None, shading_rows: list[dict]) -> str:
+    """Every exception to "the same pixel, the same value": where the checks accept a disagreement or compare
+    nothing, with the pixels and scenes, and whether a computed bound covers it or it is not compared."""
+    body = []
+
+    def add(what, check, counts, treatment):
+        counts = {scene: n for scene, n in counts.items() if n}
+        scenes = ", ".join(f"`{s}`" for s in counts) if len(counts) <= 3 else f"{number_text(len(counts))} scenes"
+        body.append((what, check, scenes or "none", sum(counts.values()), treatment))
+
+    geometry_rows = [r for r in geometry_rows or () if "skipped" not in r]
+    words = {"silhouette": ("a ray grazes a sphere's silhouette", "within the hit's computed bound E_disc"),
+             "tie": ("two spheres at the same z", "within the computed bound E_t of each"),
+             "near clip": ("a hit closer than Mitsuba's near clip", "within twice the near-clip distance"),
+             "camera inside sphere": ("the camera inside a sphere: Mitsuba sees its inside wall, the report culls it",
+                                      "not compared in Mitsuba's render; compared ray by ray, where back faces are "
+                                      "stepped over")}
+    for reason, (what, treatment) in words.items():
+        for comparison, name in ((2, "geometry: our rays"), (3, "geometry: Mitsuba's render")):
+            counts = {r["scene"]: by_cause(r)[reason][comparison - 2] for r in geometry_rows}
+            if any(n is not None for n in counts.values()):
+                add(what, name, {s: n or 0 for s, n in counts.items()}, treatment)
+    compared = [r for r in shading_rows if "skipped" not in r]
+    for field, what, treatment in (
+            ("explained_silhouette", "a pixel centre whose visible surface is within its hit bound",
+             "the hit decision within its computed bound; the pixel's value is then not bounded"),
+            ("explained_shadow_boundary", "a shadow segment within its bound of a blocker's silhouette",
+             "within the bound plus that light's whole term"),
+            ("explained_grazing", "a light at the sphere's terminator", "within the bound plus that light's whole term"),
+            ("shadow_pixels_changed", "shadows forced on (Mitsuba's `direct`) in a scene without shadows",
+             "compared with shadows on; `direct` is chosen only where this is 0")):
+        add(what, "shading: pixel centres" if field != "shadow_pixels_changed" else "shading: z-test",
+            {r["scene"]: r[field] or 0 for r in compared}, treatment)
+    pixels = {r["scene"]: r["pixels"] for r in geometry_rows}
+    for r in shading_rows:
+        if "skipped" in r:
+            add(f"not expressible: {r['skipped']}", "shading", {r["scene"]: pixels.get(r["scene"], 0)},
+                "not compared (every pixel)")
+    return markdown_table(("Exception", "Check", "Scenes", "Pixels", "Treatment"), body,
+                          "Every exception the checks make, generated from their records: the disagreements each "
+                          "accepts only within a computed bound, and what is not compared, with its pixels.")
+
+
+def mutant_classes(geometry_rows: list[dict] | None, shading_rows: list[dict]) -> dict[str, dict]:
+    """Per mutant of :data:`validation.mutants.MUTANTS`, over both commands' records: the scenes whose check
+    rejects it, per command, and its class (:func:`validation.mutants.summary`)."""
+    from validation import mutants
+
+    per_command = {}
+    for command, rows in (("geometry", geometry_rows or []), ("shading", shading_rows)):
+        per_command[command] = mutants.summary({r["scene"]: r for r in rows if r.get("mutants")})
+    both = mutants.summary({f"{c}:{r['scene']}": r for c, rows in (("geometry", geometry_rows or []),
+                                                                 ("shading", shading_rows))
+                            for r in rows if r.get("mutants")})
+    return {name: {**both[name], "geometry": per_command["geometry"][name]["rejected_by"],
+                   "shading": per_command["shading"][name]["rejected_by"]} for name in both}
+
+
+def _scenes_text(scenes: list[str]) -> str:
+    if not scenes:
+        return "none"
+    return ", ".join(f"`{s}`" for s in scenes) if len(scenes) <= 2 else f"{number_text(len(scenes))} scenes"
+
+
+def mutants_table(geometry_rows: list[dict] | None, shading_rows: list[dict]) -> str:
+    """The kill matrix summed per mutant: the scenes each command's check rejects it on, its class, and, for a
+    mutant no scene rejects, why."""
+    classes = mutant_classes(geometry_rows, shading_rows)
+    body = [(f"`{name}`", c["bug"], _scenes_text(c["geometry"]), _scenes_text(c["shading"]),
+             number_text(len({s.split(':', 1)[1] for s in c["changes"]})), c["class"],
+             c["unseen"] if c["class"] != "rejected" else "") for name, c in classes.items()]
+    scenes = len({r["scene"] for r in (geometry_rows or []) + shading_rows if r.get("mutants")})
+    caption = (f"Mutants of the reference (`validation/mutants.py`) against the {number_text(scenes)} scenes of "
+               "`raycast validate`: each a one-line bug swapped into the reference, or one channel's Lambert weight "
+               "0.1 % high; the scenes whose geometry check and whose pixel-centre shading check reject it, on "
+               "how many scenes it changes our render, and its class: rejected, equivalent (it changes no pixel of "
+               "any scene) or blind spot (it changes pixels, and no check rejects it). The kill matrix, scene by "
+               "scene, is in the commands' reports and JSON.")
+    return markdown_table(("Mutant", "Bug", "Geometry rejects on", "Shading rejects on", "Changes (scenes)",
+                           "Class", "Why no scene rejects it"), body, caption)
+
+
+def kill_matrix_table(geometry_rows: list[dict] | None, shading_rows: list[dict]) -> str:
+    """The kill matrix, scene by scene: per mutant, G where the geometry check rejects it, S where the shading
+    check does, · where it changes nothing either check sees, and **pass** where it changes the scene's render
+    and neither check rejects it."""
+    from validation.mutants import MUTANTS
+
+    geometry_by = {r["scene"]: r.get("mutants") or {} for r in geometry_rows or () if "skipped" not in r}
+    shading_by = {r["scene"]: r.get("mutants") or {} for r in shading_rows if "skipped" not in r}
+    scenes = list(dict.fromkeys([*geometry_by, *shading_by]))
+    body = []
+    for scene in scenes:
+        cells = []
+        for mutant in MUTANTS:
+            found = [(mark, by[scene][mutant.name]) for mark, by in (("G", geometry_by), ("S", shading_by))
+                     if mutant.name in by.get(scene, {})]
+            marks = "".join(mark for mark, c in found if c["rejected"])
+            changed = any(c["changed_pixels"] for _, c in found)
+            cells.append(marks or ("**pass**" if changed else ("·" if found else "–")))
+        body.append((f"`{scene}`", *cells))
+    caption = ("The kill matrix: for each scene of `raycast validate` and each mutant of the reference, G where the "
+               "geometry check rejects it, S where the pixel-centre shading check does, · where the mutant changes "
+               "nothing the checks compare, **pass** where it changes the render and no check rejects it, – where "
+               "it was not run.")
+    return markdown_table(("Scene", *(f"`{m.name}`" for m in MUTANTS)), body, caption)

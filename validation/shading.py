@@ -11,9 +11,9 @@ Two comparisons on every pixel of every scene Mitsuba can express:
    Mitsuba's ray offsets: :func:`explain`), else it is *unexplained* and fails
    the scene;
 2. **statistical**, over whole pixels: Mitsuba with jittered samples (its
-   built-in ``direct``, or :mod:`validation.all_lights` where several lights
-   would make ``direct``'s one-light sampling too noisy:
-   :func:`statistical_integrator`), wrapped in ``moment`` for the per-pixel
+   built-in ``direct``, or our :mod:`validation.all_lights` where ``direct``
+   cannot render the scene's image with the power asked:
+   :func:`validation.attribution.ztest`), wrapped in ``moment`` for the per-pixel
    variance, against our render with ``samples = S`` (a pixel-area average),
    judged as Mitsuba's own ``src/render/tests/test_renders.py`` judges renders:
    a per-pixel Z-test in XYZ, Sidak-corrected significance, passing when the
@@ -22,17 +22,32 @@ Two comparisons on every pixel of every scene Mitsuba can express:
    sample count, the smallest relative bias it detects is reported
    (``min_detectable_bias``), our image times 1.02 must fail it (negative
    control), a constant image is compared exactly, and a test without the
-   power to see 2 % is "not tested", never a pass.
+   power to see a uniform scaling by :data:`TARGET_BIAS` (1 %) is "not tested",
+   never a pass. That power is against a uniform scaling only; the mutants
+   (:mod:`validation.mutants`) measure the check against realistic bugs.
 
-What is compared is our scene with ``shadows = true`` (Mitsuba always traces
-shadow rays; the number of pixels this changes is reported) and without post
-steps (image operations after the render, not rendering). A sphere that
-contains the camera cannot be expressed: Mitsuba sees its inside wall, which
-the report culls. The Lambert-only spheres are shaded by Mitsuba's built-in
-``diffuse``, with no code of ours; spheres with a specular term by
-:mod:`validation.phong_bsdf`, which necessarily contains the report's formula;
-albedo patterns by :mod:`validation.stripes_texture` and point lights by
-:mod:`validation.point_no_falloff`.
+What is compared is our scene without post steps (image operations after
+the render, not rendering), with its own shadow setting wherever the
+comparison can express it: at pixel centres always (our
+:mod:`validation.all_lights` traces shadow rays only where the scene has
+shadows, and our BSDF's specular term is the report's, ungated by ``n.l``,
+where it has none); in the z-test where the integrator is ours. Shadows are
+forced on only where the z-test uses Mitsuba's ``direct``, which always traces
+shadow rays: :func:`validation.attribution.ztest` chooses ``direct`` only
+where that changes no pixel centre of our render (``shadow_pixels_changed``
+counts them). A camera inside a sphere, whose inside wall Mitsuba sees and
+the report culls, is compared through our ``all_lights`` stepping over back
+faces (``front_steps``).
+
+Who computes what is each comparison's declaration
+(:func:`validation.attribution.pixel_centres`, :func:`validation.attribution.ztest`),
+which builds its Mitsuba scene and is recorded per scene (``attribution``):
+Mitsuba's camera, intersection and shadow rays everywhere; its ``diffuse``
+BSDF for Lambert-only spheres, our :mod:`validation.phong_bsdf` (the report's
+formula) for spheres with a specular term; our :mod:`validation.stripes_texture`
+for striped albedo, our :mod:`validation.point_no_falloff` for point lights;
+our :mod:`validation.all_lights` integrator at pixel centres; our
+dynamic-range scale on Mitsuba's film.
 """
 
 from __future__ import annotations
@@ -49,14 +64,15 @@ from reference import render
 from reference.scene import Scene
 from reference.dynamic_range import dynamic_range_scale
 
-from . import all_lights
+from . import attribution
 from .bounds import SAFETY_FACTOR, Roundoff, at_sphere, margins, segment_margins
 from .mitsuba_render import load_direct, render_centres, render_raw
 from .mitsuba_scene import load_dict, to_mitsuba_dict
 from .mitsuba_trace import trace_front
+from .mutants import MUTANTS, cell, matrix_markdown, mutated, our_scene, rejected_text
 from .perceptual import perceptual
 from .rays import contains_camera, primary_rays, toward_light_rows
-from .records import FLAG, LIST, NUMBER, TEXT, Field, Schema, write_text
+from .records import FLAG, LIST, NUMBER, OBJECT, TEXT, Field, Schema, write_text
 from .runner import RUN_FIELDS, run_checks
 from .timing import timed
 from .variant import describe_libllvm, loaded_libllvm
@@ -70,38 +86,28 @@ OUR_SAMPLES = 16
 # --- what is compared ----------------------------------------------------------------------------
 
 
-def comparable(scene: Scene, samples: int = 1) -> Scene:
-    """``scene`` with ``shadows = true``, no post steps, ``samples = S``: what Mitsuba renders."""
-    return replace(scene, render=replace(scene.render, shadows=True, post=(), samples=samples))
+def comparable(scene: Scene, samples: int = 1, shadows_forced: bool = False) -> Scene:
+    """``scene`` without post steps, ``samples = S``, and its own shadows, or shadows on where ``shadows_forced``
+    (a check whose Mitsuba integrator, ``direct``, always traces shadow rays)."""
+    shadows = True if shadows_forced else scene.render.shadows
+    return replace(scene, render=replace(scene.render, shadows=shadows, post=(), samples=samples))
 
 
 def inexpressible(scene: Scene) -> str:
-    """Why Mitsuba cannot render ``scene`` as the report does, or ``""``."""
-    inside = np.flatnonzero(contains_camera(scene))
-    if inside.size:
-        return (f"the camera is inside sphere {int(inside[0])}: the report culls it (closer root z < 0), "
-                "Mitsuba sees its inside wall")
+    """Why Mitsuba cannot render ``scene`` as the report does, or ``""``: no scene today.
+
+    A camera inside spheres was the one case (the report culls such a sphere,
+    Mitsuba sees its inside wall); the declarations now have our
+    :mod:`validation.all_lights` step over those back faces (``front_steps``), as
+    :func:`validation.mitsuba_trace.trace_front` does, so it is compared too.
+    """
+    del scene
     return ""
 
 
-def statistical_integrator(scene: Scene) -> tuple[dict, str]:
-    """The integrator of the Z-test, wrapped in ``moment``, and a note when it is not ``direct``.
-
-    Mitsuba's ``direct`` picks one light per sample, so with several lights
-    its variance is that of the choice, and a 1 % bias needs tens of thousands
-    of samples; it also samples ambient spheres as area lights, so their
-    emission lights the other spheres (physically right, not the report's
-    model). Scenes with more than one light, or with ambient and more than one
-    sphere, therefore use :mod:`validation.all_lights` (every light at each
-    sample), jittered; the others Mitsuba's own ``direct``.
-    """
-    if len(scene.spheres) > 1 and any(any(s.ambient) for s in scene.spheres):
-        return ({"type": "moment", "nested": {"type": all_lights.NAME}},
-                "all_lights (direct would let ambient emission light the other spheres)")
-    if len(scene.lights) > 1:
-        return ({"type": "moment", "nested": {"type": all_lights.NAME}},
-                "all_lights (direct picks one light per sample: a 1 % bias would need far more samples)")
-    return {"type": "moment", "nested": {"type": "direct"}}, ""
+def forces_shadows(declaration: attribution.Declaration) -> bool:
+    """Whether a declaration's integrator renders with shadows on whatever the scene says (Mitsuba's ``direct``)."""
+    return declaration.integrator == attribution.DIRECT
 
 
 #: The statistical check's pilot render (samples per pixel); the fewest and the most samples it may
@@ -123,7 +129,8 @@ def moments(loaded, seed: int, variant: str):
 
 
 def statistical_check(base: Scene, reference_rgb: np.ndarray, variant: str, *, max_spp: int = MAX_SPP,
-                      pilot_spp: int = PILOT_SPP, seed: int = 0) -> tuple[dict, dict]:
+                      pilot_spp: int = PILOT_SPP, seed: int = 0,
+                      declaration: attribution.Declaration | None = None) -> tuple[dict, dict]:
     """Comparison 2: a pilot, the sample count its variance asks for, the Z-test, its power and its control.
 
     A constant ``reference_rgb`` (all zero, say) is compared with the pilot's
@@ -133,14 +140,16 @@ def statistical_check(base: Scene, reference_rgb: np.ndarray, variant: str, *, m
     relative bias of :data:`AIMED_BIAS` at power :data:`POWER`
     (:func:`validation.ztest.samples_for_power`); the final render, with
     another seed, is tested, and its own variance gives the reported
-    ``min_detectable_bias``. Where that exceeds the negative control's 2 %
+    ``min_detectable_bias``. Where that exceeds :data:`TARGET_BIAS` (1 %)
     the check has no power: ``statistical_status`` is ``"not tested"``.
-    Returns the record's fields and the images of a failing test.
+    ``declaration``: the z-test's (:func:`validation.attribution.ztest` of
+    ``base`` if not given). Returns the record's fields and the images of a failing test.
     """
-    integrator, note = statistical_integrator(base)
-    pilot = load_direct(base, pilot_spp, True, seed + 1, integrator=integrator)
+    declaration = declaration or attribution.ztest(base)
+    note = dict(declaration.notes).get("integrator", "")
+    pilot = load_direct(base, pilot_spp, True, seed + 1, declaration=declaration)
     pilot_mean, pilot_variance, pilot_rgb, pilot_timing = moments(pilot, seed + 1, variant)
-    fields = {"statistical_integrator": integrator["nested"]["type"], "statistical_note": note,
+    fields = {"statistical_integrator": declaration.integrator.name, "statistical_note": note,
               "pilot_spp": int(pilot_spp), "ztest_power": POWER, "target_bias": TARGET_BIAS,
               "pilot_seconds": pilot_timing.wall}
     alpha = sidak_alpha(reference_rgb.shape[0] * reference_rgb.shape[1])
@@ -160,13 +169,13 @@ def statistical_check(base: Scene, reference_rgb: np.ndarray, variant: str, *, m
     reference_xyz = to_xyz(reference_rgb)
     spp = samples_for_power(pilot_variance, pilot_spp, reference_xyz, alpha, min(MIN_SPP, max_spp), max_spp,
                             AIMED_BIAS)
-    loaded = load_direct(base, spp, True, seed, integrator=integrator)
+    loaded = load_direct(base, spp, True, seed, declaration=declaration)
     mean_xyz, variance_xyz, mean_rgb, z_timing = moments(loaded, seed, variant)
     p_value = ztest(mean_xyz, variance_xyz, spp, reference_xyz)
     fraction = pass_fraction(p_value, alpha)
     control = pass_fraction(ztest(mean_xyz, variance_xyz, spp, reference_xyz * NEGATIVE_CONTROL_SCALE), alpha)
     detectable = min_detectable_bias(variance_xyz, spp, reference_xyz, alpha)
-    powered = detectable <= NEGATIVE_CONTROL_SCALE - 1
+    powered = detectable <= TARGET_BIAS
     passed = fraction >= REQUIRED_FRACTION
     fields.update({
         "spp": int(spp), "ztest_pass_fraction": fraction,
@@ -215,7 +224,9 @@ def deterministic_bound(scene: Scene, variant: str, image: np.ndarray, discrepan
     power ``(v.R)^k`` multiplies a relative error of ``v.R`` by ``k``.
     Geometry: Mitsuba's normal differs from ours by the angle ``a`` that the
     geometry check measures on our rays (``discrepancy``, the result of
-    :func:`normal_discrepancy`), plus ``K u (1 + D/r)`` for its own camera ray
+    :func:`normal_discrepancy`), counted only up to its computed bound ``E_n``
+    (a larger angle is a wrong normal, not rounding, and must not widen the
+    bound: a renderer with a wrong normal fails here), plus ``K u (1 + D/r)`` for its own camera ray
     being a rounding away from ours. That moves ``n.l`` by up to ``a`` and
     ``v.R`` by up to ``2a``, so the pixel moves by up to ``W (1 + 2k) a``,
     with ``W`` the most its sphere's lit terms can add (:func:`sphere_weights`).
@@ -226,6 +237,10 @@ def deterministic_bound(scene: Scene, variant: str, image: np.ndarray, discrepan
     arithmetic = K * u * (1 + k) * np.maximum(1.0, np.abs(image))
     sphere, angle = discrepancy.agreed, discrepancy.angle
     hit = sphere >= 0
+    if hit.any():  # the measured angle counts only up to its own computed bound (the geometry check's E_n)
+        e_n = at_sphere(margins(scene, primary_rays(scene), Roundoff.of(variant, scene.render.precision)).e_normal,
+                        np.where(hit, sphere, 0))
+        angle = np.where(hit, np.minimum(angle, np.nan_to_num(e_n, nan=0.0)), angle)
     geometric = np.zeros(image.shape)
     if hit.any():
         position = np.asarray(scene.camera.position, dtype=np.float64)
@@ -235,24 +250,29 @@ def deterministic_bound(scene: Scene, variant: str, image: np.ndarray, discrepan
     return arithmetic + geometric
 
 
-def normal_discrepancy(scene: Scene, mitsuba_side: Scene | None = None) -> Discrepancy:
+def mitsuba_hits(scene: Scene):
+    """Mitsuba's nearest front-facing hits of our pixel-centre rays of ``scene`` (:func:`trace_front`)."""
+    import mitsuba as mi
+
+    rays = primary_rays(scene)
+    mi_scene = load_dict(to_mitsuba_dict(scene, attribution.geometry(scene)))
+    return trace_front(mi, mi_scene, rays.origin, rays.direction.reshape(-1, 3))
+
+
+def normal_discrepancy(scene: Scene, mitsuba_side: Scene | None = None, hits=None) -> Discrepancy:
     """Mitsuba's hits of our pixel-centre rays against ours: see :class:`Discrepancy`.
 
     Mitsuba's normal is that of ``scene.ray_intersect`` on our pixel-centre
     rays (:func:`validation.mitsuba_trace.trace_front`); where Mitsuba hits
     another sphere or none (a silhouette or a tie, which :func:`explain`
     decides by the bound of the hit) the angle is 0.
-    ``mitsuba_side``: the scene Mitsuba is given, if not ``scene`` (negative controls).
+    ``mitsuba_side``: the scene Mitsuba is given, if not ``scene`` (negative controls);
+    ``hits``: its :func:`mitsuba_hits`, if already traced.
     """
-    import mitsuba as mi
-
-    rays = primary_rays(scene)
     ours = render(scene, outputs=("sphere", "normal"))
     if not scene.spheres:
         return Discrepancy(ours.sphere, ours.sphere, np.zeros(ours.sphere.shape))
-    theirs_scene = scene if mitsuba_side is None else mitsuba_side
-    mi_scene = load_dict(to_mitsuba_dict(theirs_scene, integrator={"type": "aov", "aovs": "n:sh_normal"}))
-    hits = trace_front(mi, mi_scene, rays.origin, rays.direction.reshape(-1, 3))
+    hits = mitsuba_hits(scene if mitsuba_side is None else mitsuba_side) if hits is None else hits
     n, m = ours.sphere.shape
     mitsuba_sphere = hits.index.reshape(n, m)
     same = mitsuba_sphere == ours.sphere
@@ -345,7 +365,7 @@ def explain(scene: Scene, variant: str, error: np.ndarray, bound: np.ndarray,
     point = rays.origin + (t_visible[rows, cols])[:, None] * rays.direction[rows, cols]
     e_t, e_n = at_sphere(marg.e_t, index)[rows, cols], at_sphere(marg.e_normal, index)[rows, cols]
     radius = np.array([s.radius for s in scene.spheres])[which]
-    limit = np.sqrt(2 * np.nan_to_num(e_t, nan=np.inf) / radius) + e_n
+    limit = np.sqrt(2 * np.where(np.isnan(e_t), np.inf, e_t) / radius) + e_n
     allowance = np.zeros((rows.size, 3))
     segment_flip = np.zeros(rows.size, dtype=bool)
     evidence = [[] for _ in range(rows.size)]
@@ -391,21 +411,46 @@ class CentreComparison:
 
 
 def compare_centres(scene: Scene, variant: str, ours: np.ndarray, theirs: np.ndarray | None = None,
-                    mitsuba_side: Scene | None = None) -> CentreComparison:
+                    mitsuba_side: Scene | None = None, hits=None) -> CentreComparison:
     """Mitsuba's every-light image at pixel centres against ``ours``, each pixel beyond the bound explained or not.
 
     ``scene`` is the comparable scene (:func:`comparable`) and ``ours`` its
     image; ``theirs`` Mitsuba's image (:func:`validation.mitsuba_render.render_centres`,
     rendered here if not given); ``mitsuba_side``, if given, is what Mitsuba
     renders instead (negative controls: a blocker moved by a pixel must leave
-    pixels unexplained).
+    pixels unexplained); ``hits``, if given, Mitsuba's :func:`mitsuba_hits` of it.
     """
     if theirs is None:
         theirs = render_centres(scene if mitsuba_side is None else mitsuba_side)
     error = np.abs(theirs - ours)
-    discrepancy = normal_discrepancy(scene, mitsuba_side)
+    discrepancy = normal_discrepancy(scene, mitsuba_side, hits)
     bound = deterministic_bound(scene, variant, ours, discrepancy)
     return CentreComparison(theirs, error, bound, discrepancy, explain(scene, variant, error, bound, discrepancy))
+
+
+# --- mutants ----------------------------------------------------------------------------------------
+
+
+def mutant_cells(base: Scene, variant: str, ours: np.ndarray, theirs: np.ndarray, mutants=MUTANTS) -> dict:
+    """Comparison 1 of each mutant of the reference (:mod:`validation.mutants`) against Mitsuba's image ``theirs``.
+
+    Mitsuba's side is ``base`` unchanged; our render is the mutant's. A mutant
+    that changes no pixel of ``ours`` is not compared (it cannot be rejected);
+    one that leaves a pixel unexplained is rejected.
+    """
+    cells = {}
+    hits = mitsuba_hits(base) if mutants and base.spheres else None
+    for mutant in mutants:
+        mine_scene = our_scene(mutant, base)
+        with mutated(mutant):
+            mine = render(mine_scene, outputs=("image",)).image
+            changed = int(np.count_nonzero(np.any(mine != ours, axis=-1))) if mine.shape == ours.shape else ours.size
+            rejected = False
+            if changed:
+                compared = compare_centres(mine_scene, variant, mine, theirs, mitsuba_side=base, hits=hits)
+                rejected = bool(np.any(compared.explanation.codes < 0))
+        cells[mutant.name] = cell(changed, rejected)
+    return cells
 
 
 # --- one scene -----------------------------------------------------------------------------------
@@ -415,7 +460,12 @@ def compare_centres(scene: Scene, variant: str, ours: np.ndarray, theirs: np.nda
 SCHEMA = Schema("one scene of raycast validate shading --json", RUN_FIELDS + (
     Field("expressible", FLAG, "whether Mitsuba can render the scene as the report does (here: true)"),
     Field("pixels", NUMBER, "pixels compared, N M"),
-    Field("shadow_pixels_changed", NUMBER, "pixels that shadows = true changes in our render of the scene"),
+    Field("shadows_compared", TEXT, "comparison 1: the scene's own shadow setting, on or off"),
+    Field("ztest_shadows", TEXT, "comparison 2: the shadows compared, the scene's own or forced on (and why)"),
+    Field("shadow_pixels_changed", NUMBER, "pixels that forcing shadows on changes in our pixel-centre render "
+          "(0: the scene's own shadows compared)"),
+    Field("attribution", OBJECT, "per comparison (pixel centres, z-test), per component, the parts that computed "
+          "it: Mitsuba's or ours (validation.attribution)"),
     Field("deterministic_max_abs_error", NUMBER, "comparison 1: largest absolute error, linear units"),
     Field("deterministic_mean_abs_error", NUMBER, "comparison 1: mean absolute error"),
     Field("deterministic_max_abs_error_per_channel", LIST, "comparison 1: largest absolute error per channel, RGB"),
@@ -447,7 +497,7 @@ SCHEMA = Schema("one scene of raycast validate shading --json", RUN_FIELDS + (
           "from the per-pixel variances, the Sidak threshold and the pass rule (validation.ztest.min_detectable_bias)"),
     Field("negative_control_pass_fraction", NUMBER, "share of pixels passing with ours x 1.02"),
     Field("negative_control_rejected", FLAG, "whether ours x 1.02 fails the Z-test; null: not tested"),
-    Field("statistical_status", TEXT, "passed, failed, not tested (min_detectable_bias above the control's 2 %), "
+    Field("statistical_status", TEXT, "passed, failed, not tested (min_detectable_bias above target_bias), "
           "or constant, equal / constant, differs"),
     Field("statistical_passed", FLAG, "comparison 2's verdict; null: not tested"),
     Field("delta_e2000_mean", NUMBER, "comparison 1: mean CIEDE2000 of the images clipped to [0, 1]"),
@@ -456,6 +506,8 @@ SCHEMA = Schema("one scene of raycast validate shading --json", RUN_FIELDS + (
     Field("centres_compile_seconds", NUMBER, "of them, JIT compile"),
     Field("ztest_render_seconds", NUMBER, "seconds of Mitsuba's jittered render at spp"),
     Field("ztest_render_compile_seconds", NUMBER, "of them, JIT compile"),
+    Field("mutants", OBJECT, "comparison 1 on each mutant of the reference (validation.mutants): {name: "
+          "{changed_pixels: pixels of our image it changes, rejected: it leaves a pixel unexplained}}"),
     Field("passed", FLAG, "no unexplained pixel and comparison 2 passed; null: comparison 2 not tested"),
     Field("seconds", NUMBER, "seconds of the whole scene's check"),
 ))
@@ -478,21 +530,25 @@ class ShadingCheck:
 
 
 def check_scene(scene: Scene, variant: str, reason: str = "", *, max_spp: int = MAX_SPP,
-                pilot_spp: int = PILOT_SPP, our_samples: int = OUR_SAMPLES, seed: int = 0) -> ShadingCheck:
-    """Both comparisons on ``scene`` (the variant must be set); see the module docstring."""
+                pilot_spp: int = PILOT_SPP, our_samples: int = OUR_SAMPLES, seed: int = 0,
+                mutants=MUTANTS) -> ShadingCheck:
+    """Both comparisons on ``scene`` (the variant must be set), and comparison 1 on each of ``mutants``
+    (:func:`mutant_cells`); see the module docstring."""
     start = time.perf_counter()
     why_not = inexpressible(scene)
     if why_not:
         return ShadingCheck(NOT_EXPRESSIBLE_SCHEMA.check({
             "variant": variant, "variant_reason": reason, "libllvm": loaded_libllvm(), "expressible": False,
             "why_not": why_not, "passed": None, "seconds": time.perf_counter() - start}), {})
-    base = comparable(scene)
+    centres_declaration, z_declaration = attribution.pixel_centres(scene), attribution.ztest(scene)
+    forced = forces_shadows(z_declaration)
+    base, z_base = comparable(scene), comparable(scene, 1, forced)
     ours = render(base, outputs=("image",)).image
-    if scene.render.shadows:
-        shadows_changed = 0  # the scene as given is the scene compared
+    if forced and not scene.render.shadows:
+        with_shadows = render(z_base, outputs=("image",)).image
+        shadows_changed = int(np.count_nonzero(np.any(with_shadows != ours, axis=-1)))
     else:
-        as_given = render(replace(base, render=replace(base.render, shadows=False)), outputs=("image",)).image
-        shadows_changed = int(np.count_nonzero(np.any(as_given != ours, axis=-1)))
+        shadows_changed = 0  # the scene's own shadows are compared
 
     # 1. deterministic, at pixel centres
     theirs, centre_timing = timed(variant, render_centres, base)
@@ -501,10 +557,11 @@ def check_scene(scene: Scene, variant: str, reason: str = "", *, max_spp: int = 
     inner = ~np.isin(codes, list(CAUSES))
 
     # 2. statistical, over whole pixels
-    reference_rgb = render(comparable(scene, our_samples), outputs=("image",)).image
-    statistical, z_images = statistical_check(base, reference_rgb, variant, max_spp=max_spp, pilot_spp=pilot_spp,
-                                              seed=seed)
+    reference_rgb = render(comparable(scene, our_samples, forced), outputs=("image",)).image
+    statistical, z_images = statistical_check(z_base, reference_rgb, variant, max_spp=max_spp, pilot_spp=pilot_spp,
+                                              seed=seed, declaration=z_declaration)
     delta_e, flip_mean = perceptual(ours, theirs)
+    mutant_results = mutant_cells(base, variant, ours, theirs, mutants)
 
     summary = {
         "variant": variant,
@@ -512,7 +569,11 @@ def check_scene(scene: Scene, variant: str, reason: str = "", *, max_spp: int = 
         "libllvm": loaded_libllvm(),
         "expressible": True,
         "pixels": int(ours.shape[0] * ours.shape[1]),
+        "shadows_compared": "on" if base.render.shadows else "off",
+        "ztest_shadows": z_declaration.shadows if forced else ("on" if scene.render.shadows else "off"),
         "shadow_pixels_changed": shadows_changed,
+        "attribution": {d.check: {k: [str(p) for p in v] for k, v in attribution.uses(d, scene).items()}
+                        for d in (centres_declaration, z_declaration)},
         "deterministic_max_abs_error": float(error.max(initial=0.0)),
         "deterministic_mean_abs_error": float(error.mean()),
         "deterministic_max_abs_error_per_channel": [float(v) for v in error.reshape(-1, 3).max(axis=0)],
@@ -529,6 +590,7 @@ def check_scene(scene: Scene, variant: str, reason: str = "", *, max_spp: int = 
         "flip_mean": flip_mean,
         "centres_seconds": centre_timing.wall,
         "centres_compile_seconds": centre_timing.compile,
+        "mutants": mutant_results,
     }
     deterministic = summary["unexplained_pixels"] == 0
     summary["passed"] = None if deterministic and statistical["statistical_passed"] is None else bool(
@@ -586,9 +648,11 @@ def write_markdown(folder: Path, results: dict[str, ShadingCheck], variant: str,
         f"a {100 * AIMED_BIAS:g} % bias at power {POWER}; {OUR_SAMPLES} x {OUR_SAMPLES} samples in ours; Z-test at "
         f"significance {SIGNIFICANCE} (Sidak-corrected), pass when at least {REQUIRED_FRACTION} of the pixels pass; "
         f"negative control: ours x {NEGATIVE_CONTROL_SCALE}; a constant image is compared exactly.",
-        "Lambert-only spheres use Mitsuba's `diffuse` BSDF; specular spheres the Python BSDF "
-        "`validation/phong_bsdf.py`, which contains the report's formula. Compared with shadows on "
-        "(Mitsuba traces shadow rays) and without post steps. A pixel beyond the bound is explained only by a "
+        "Who computes what: `validation/attribution.py` (the table of the README and paper). Lambert-only spheres "
+        "use Mitsuba's `diffuse` BSDF; spheres with a specular term our BSDF `validation/phong_bsdf.py`, which "
+        "contains the report's formula; pixel centres are rendered by our `validation/all_lights.py`. Compared "
+        "without post steps, with each scene's own shadows except where the z-test uses Mitsuba's `direct` "
+        "(shadows on; chosen only where that changes no pixel). A pixel beyond the bound is explained only by a "
         "quantity within its own bound (`validation/shading.py: explain`).", "",
         "| scene | max abs error | mean abs error | beyond bound (explained) | unexplained | spp | Z-test pass / "
         "required | min detectable bias | ours x 1.02 | mean ΔE2000 | mean FLIP | result |",
@@ -601,6 +665,11 @@ def write_markdown(folder: Path, results: dict[str, ShadingCheck], variant: str,
             folder.mkdir(parents=True, exist_ok=True)
             (write_png if image_name.endswith(".png") else write_exr)(path, image)
             lines.append(f"|  | `{path.name}` |  |  |  |  |  |  |  |  |  |  |")
+    lines += ["", "## Mutants of the reference", "",
+              "Each mutant (`validation/mutants.py`) is a one-line bug swapped into the reference, or one channel's "
+              "Lambert weight changed in the scene it renders; Mitsuba's side is unchanged. Comparison 1 rejects it "
+              "(✗) where it leaves a pixel unexplained; · : it changes no pixel of our image.", "",
+              *matrix_markdown({name: check.summary for name, check in results.items() if check.summary["expressible"]})]
     write_text(folder / "shading.md", "\n".join(lines) + "\n")
 
 
@@ -610,7 +679,7 @@ def _describe(name: str, s: dict) -> str:
     verdict = {True: "pass", False: "FAIL", None: "NOT TESTED"}[s["passed"]]
     return (f"{name}: {verdict} (max abs error {s['deterministic_max_abs_error']:.1e}, "
             f"{s['unexplained_pixels']} unexplained; {_statistical_text(s)} at {s['spp']} spp, "
-            f"min detectable bias {_bias_text(s)}; {s['seconds']:.1f} s)")
+            f"min detectable bias {_bias_text(s)}; {rejected_text(s['mutants'])}; {s['seconds']:.1f} s)")
 
 
 def main(args) -> int:
