@@ -1,11 +1,11 @@
-# The two commands of the README: `make figures` and `make test`.
+# The two commands of the README: `make figures` and `make test`; `make docs` builds docs/_build/html.
 # Each creates .venv on first use and installs the project into it.
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: figures test test-slow bench paper clean
+.PHONY: figures test test-slow bench paper docs clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -24,6 +24,15 @@ test-slow: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/raycast bench
+
+# The documentation, with warnings as errors; the tutorials are executed in it.
+DOCS_STAMP := $(VENV)/.installed-docs
+$(DOCS_STAMP): $(STAMP)
+	$(BIN)/python -m pip install --quiet -e '.[validation,test,docs]'
+	touch $(DOCS_STAMP)
+
+docs: $(DOCS_STAMP)
+	$(BIN)/python -m sphinx -W --keep-going -b html -q docs docs/_build/html
 
 paper: $(STAMP)
 	$(BIN)/python -m paper.generate $(PAPER_ARGS)

@@ -36,6 +36,8 @@ LONG_CALL = 5.0
 class Measurement:
     """Seconds of one measured call.
 
+    Attributes
+    ----------
     first : the first (warm-up) call, compile and cache misses included.
     seconds : median of the ``repeats`` calls after it: the steady-state time
         (``first`` itself where ``repeats`` is 0, a call over :data:`LONG_CALL`).
