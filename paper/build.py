@@ -22,7 +22,7 @@ from .records import DataError
 INCLUDE = re.compile(r"^<!-- include: (generated/[A-Za-z0-9_.\-]+) -->[ \t]*$", re.MULTILINE)
 #: An image of a generated plot, and the path it names.
 IMAGE = re.compile(r"(!\[[^\]]*\]\()(generated/[A-Za-z0-9_.\-]+)(\))")
-#: A region of the README that holds a generated file's text: the opening line names the file.
+#: A region of a page (the README, docs/*.md) that holds a generated file's text: the opening line names the file.
 REGION = re.compile(r"^(<!-- generated: (paper/generated/[A-Za-z0-9_.\-]+\.md) -->\n)(.*?)(^<!-- end generated -->)$",
                     re.MULTILINE | re.DOTALL)
 #: The front matter's bibliography line.
@@ -73,17 +73,34 @@ def expand(text: str, generated: Path, source: str, bibliography: str) -> str:
 def refresh_regions(text: str, root: Path, source: str) -> str:
     """``text`` with every generated region's body replaced by the file its opening line names.
 
-    The README shows measured tables between ``<!-- generated: paper/generated/NAME.md -->``
-    and ``<!-- end generated -->``; ``make paper`` refreshes them from the same files the
-    paper includes, so no measured value in the README is typed by hand.
+    The documentation's pages show measured tables between
+    ``<!-- generated: paper/generated/NAME.md -->`` and ``<!-- end generated -->``;
+    ``make paper`` refreshes them from the same files the paper includes, so no
+    measured value in the documentation is typed by hand.
     """
     def refreshed(match: re.Match) -> str:
         path = root / match.group(2)
         if not path.is_file():
-            raise DataError(source, match.group(2), "README region names a file that was not generated")
+            raise DataError(source, match.group(2), "region names a file that was not generated")
         return match.group(1) + path.read_text(encoding="utf-8").rstrip("\n") + "\n" + match.group(4)
 
     return REGION.sub(refreshed, text)
+
+
+def region_pages(root: Path) -> list[Path]:
+    """The pages that may hold generated regions: ``README.md`` and every Markdown page of ``docs/``."""
+    return [root / "README.md", *sorted((root / "docs").rglob("*.md"))]
+
+
+def refreshed_pages(root: Path) -> list[tuple[Path, str]]:
+    """``(page, its new text)`` for every page of :func:`region_pages` whose regions are stale."""
+    changed = []
+    for page in region_pages(root):
+        text = page.read_text(encoding="utf-8")
+        refreshed = refresh_regions(text, root, page.relative_to(root).as_posix())
+        if refreshed != text:
+            changed.append((page, refreshed))
+    return changed
 
 
 def author_names(text: str) -> list[str]:

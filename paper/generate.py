@@ -10,7 +10,7 @@
 2. Writes the tables and paragraphs ``paper/generated/*.md`` and the plots
    ``paper/generated/*.png`` that ``paper/paper.md`` includes.
 3. Writes ``paper/generated/paper.md``, the paper with every include in place, and,
-   if pandoc is installed, ``paper/paper.html`` from it; refreshes the README's
+   if pandoc is installed, ``paper/paper.html`` from it; refreshes the documentation's
    generated regions (the measured tables it shows) from the same files.
 
 A command that fails stops the run with its exit code named and leaves the JSON
@@ -37,7 +37,7 @@ from validation.runner import scene_names
 from validation.records import write_text
 
 from . import plots, records, sentences, tables
-from .build import build_html, expand, refresh_regions
+from .build import build_html, expand, refreshed_pages
 from .records import DataError
 
 #: The repository root (commands run here) and the paper's folder.
@@ -305,12 +305,9 @@ def generate(out: Path, data: Path, html: Path | None, partial: bool = False,
     write_text(out / "paper.md", expanded)
     written.append(out / "paper.md")
     if out.resolve() == (PAPER / "generated").resolve():
-        readme = ROOT / "README.md"
-        text = readme.read_text(encoding="utf-8")
-        refreshed = refresh_regions(text, ROOT, "README.md")
-        if refreshed != text:
-            write_text(readme, refreshed)
-            written.append(readme)
+        for page, refreshed in refreshed_pages(ROOT):
+            write_text(page, refreshed)
+            written.append(page)
     if html is not None and build_html(out / "paper.md", html):
         written.append(html)
     return written

@@ -653,13 +653,14 @@ def test_citation_cff_matches_the_project_and_points_at_the_paper():
 # --------------------------------------------------------------------------- the README's measured tables
 
 
-def test_the_readme_shows_the_generated_tables_as_make_paper_left_them():
-    readme = (ROOT / "README.md").read_text(encoding="utf-8")
-    regions = build.REGION.findall(readme)
-    assert len(regions) >= 8  # validation, stability, performance
-    for _, name, body, _ in regions:
-        assert body.rstrip("\n") == (ROOT / name).read_text(encoding="utf-8").rstrip("\n"), (
-            f"README's region for {name} is stale: run make paper PAPER_ARGS=--reuse")
+def test_the_docs_show_the_generated_tables_as_make_paper_left_them():
+    pages = {page: build.REGION.findall(page.read_text(encoding="utf-8")) for page in build.region_pages(ROOT)}
+    assert sum(map(len, pages.values())) >= 8  # validation, stability, performance
+    for page, regions in pages.items():
+        for _, name, body, _ in regions:
+            assert body.rstrip("\n") == (ROOT / name).read_text(encoding="utf-8").rstrip("\n"), (
+                f"{page.relative_to(ROOT)}'s region for {name} is stale: run make paper PAPER_ARGS=--reuse")
+    assert build.refreshed_pages(ROOT) == []
 
 
 def test_refresh_regions_fills_a_region_and_names_a_missing_file(tmp_path):
@@ -668,5 +669,5 @@ def test_refresh_regions_fills_a_region_and_names_a_missing_file(tmp_path):
     text = "x\n<!-- generated: paper/generated/t.md -->\nold\n<!-- end generated -->\ny\n"
     assert build.refresh_regions(text, tmp_path, "R.md") == (
         "x\n<!-- generated: paper/generated/t.md -->\n| a |\n<!-- end generated -->\ny\n")
-    with pytest.raises(DataError, match="README region names a file that was not generated"):
+    with pytest.raises(DataError, match="region names a file that was not generated"):
         build.refresh_regions(text.replace("t.md", "u.md"), tmp_path, "R.md")

@@ -1,10 +1,11 @@
-"""The README's stated parameters are the code's: limits, bounds, sample counts and tolerances.
+"""The parameters the README and the documentation state are the code's: limits, bounds, sample counts, tolerances.
 
-Measured values in the README come from ``make paper`` (its generated regions,
-checked in ``tests/test_paper.py``); what the README types by hand are parameters
+Measured values in the pages come from ``make paper`` (their generated regions,
+checked in ``tests/test_paper.py``); what the pages type by hand are parameters
 of the code, and each important one is checked here against the constant that
-defines it. Only the README's own text counts: the generated regions are left out,
-so a value that a table happens to show cannot stand in for the sentence.
+defines it. Only the pages' own text counts: the generated regions are left out,
+so a value that a table happens to show cannot stand in for the sentence. The
+README is a front page of at most about 15 KB; the rest is in ``docs/``.
 """
 
 from __future__ import annotations
@@ -33,9 +34,13 @@ ROOT = Path(__file__).resolve().parent.parent
 SUPERSCRIPT = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
 
 
+#: The README's size limit: a front page, everything else in docs/.
+README_BYTES = 15 * 1024
+
+
 def own_text() -> str:
-    """The README without its generated regions."""
-    return build.REGION.sub("", (ROOT / "README.md").read_text(encoding="utf-8"))
+    """The README and the documentation's pages, without their generated regions."""
+    return "\n".join(build.REGION.sub("", page.read_text(encoding="utf-8")) for page in build.region_pages(ROOT))
 
 
 def power(base: int, exponent: int) -> str:
@@ -95,7 +100,15 @@ STATED = [
 
 @pytest.mark.parametrize("what, words", STATED, ids=[what for what, _ in STATED])
 def test_the_readme_states_the_codes_parameter(what, words):
-    assert words in own_text(), f"README ({what}) must say {words!r}, as the code defines it"
+    assert words in own_text(), f"README or docs/ ({what}) must say {words!r}, as the code defines it"
+
+
+def test_the_readme_is_a_front_page():
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    assert len(readme.encode("utf-8")) <= README_BYTES
+    assert build.REGION.search(readme) is None  # the measured tables live in docs/
+    for link in re.findall(r"\]\((docs/[^)#]+)", readme):
+        assert (ROOT / link).is_file(), f"README links to {link}, which does not exist"
 
 
 def test_the_readme_is_checked_without_its_generated_regions():
@@ -105,7 +118,7 @@ def test_the_readme_is_checked_without_its_generated_regions():
 
 
 def figure_rows() -> dict[int, str]:
-    """The README's figure table: figure number -> what it shows."""
+    """The figure table (docs/figures.md): figure number -> what it shows."""
     rows = re.findall(r"^\| *(\d+) \| `fig\d\d_\w+` \| (.+) \|$", own_text(), re.MULTILINE)
     return {int(number): shows for number, shows in rows}
 
@@ -136,3 +149,13 @@ def test_the_figure_tables_parameters_are_the_scene_files():
     assert stated_in(rows[10], r"vertical (\d+)-pixel mean") == [2 * blur.radius + 1] and blur.axis == "x"
     for number in (11, 12, 13):
         assert stated_in(rows[number], r"white light at ([\d.]+)") == [scenes[number].lights[1].intensity]
+
+
+def test_the_readmes_bibtex_has_the_version_year_and_url_of_the_citation_file():
+    entry = re.search(r"```bibtex\n(@software\{.*?\n\})\n```", (ROOT / "README.md").read_text(encoding="utf-8"), re.DOTALL)
+    assert entry, "README must hold a @software BibTeX entry"
+    fields = dict(re.findall(r"^\s+([a-z]+)\s*=\s*\{+(.*?)\}+,?$", entry.group(1), re.MULTILINE))
+    cff = (ROOT / "CITATION.cff").read_text(encoding="utf-8")
+    assert fields["version"] == re.search(r"^version: (\S+)$", cff, re.MULTILINE).group(1)
+    assert fields["url"] == re.search(r'^repository-code: "(.*)"$', cff, re.MULTILINE).group(1)
+    assert re.fullmatch(r"20\d\d", fields["year"])
