@@ -11,13 +11,95 @@ builds the site as ``make docs`` does.
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import pytest
+from sybil.document import Document
+from sybil.parsers.myst import CodeBlockParser, PythonCodeBlockParser
+
+import reference
 
 ROOT = Path(__file__).resolve().parent.parent
+DOCS = ROOT / "docs"
+#: The pages whose code blocks run: the README and every page of docs/ (tutorials included).
+PAGES = ["README.md", *sorted(path.relative_to(ROOT).as_posix() for path in DOCS.rglob("*.md")
+                              if not {"_build", "generated", "jupyter_execute"} & set(path.parts))]
+#: Pages whose blocks run the full studies (minutes each): run by ``make test-slow``.
+SLOW_PAGES = {"docs/validation.md", "docs/stability.md", "docs/spectral.md", "docs/performance.md",
+              "docs/install.md"}
+#: What a sandbox leaves out of the checkout: outputs and version control.
+NOT_LINKED = {".git", ".venv", "out", ".pytest_cache", ".hypothesis"}
+
+
+def sandbox(folder: Path) -> Path:
+    """``folder`` made to look like the checkout: a link to each of its top-level entries, and ``.venv``."""
+    for entry in ROOT.iterdir():
+        if entry.name not in NOT_LINKED:
+            (folder / entry.name).symlink_to(entry)
+    (folder / ".venv").symlink_to(Path(sys.prefix))
+    return folder
+
+
+def make_targets(source: str) -> list[str] | None:
+    """The targets of a block whose every command is ``make TARGET...``, else ``None``."""
+    commands = [line.split("#")[0].split() for line in source.splitlines()]
+    commands = [command for command in commands if command]
+    if commands and all(command[0] == "make" for command in commands):
+        return [target for command in commands for target in command[1:] if "=" not in target]
+    return None
+
+
+def run_shell(example) -> None:
+    """An ``sh`` block: ``make`` targets are checked with ``make -n``; any other block runs in bash and must exit 0."""
+    source = example.parsed
+    targets = make_targets(source)
+    if targets is not None:
+        source = "\n".join(f"make -n {target} > /dev/null" for target in targets)
+    path = os.pathsep.join([str(Path(sys.executable).parent), os.environ.get("PATH", "")])
+    run = subprocess.run(["bash", "-e", "-o", "pipefail", "-c", source], capture_output=True, text=True,
+                         env={**os.environ, "PATH": path, "MPLBACKEND": "Agg"}, timeout=1800)
+    assert run.returncode == 0, f"exit {run.returncode}\n{source}\n{run.stdout[-2000:]}\n{run.stderr[-2000:]}"
+
+
+def check_scene(example) -> None:
+    """A ``toml`` block is a valid scene file (the defaults' table, the example)."""
+    reference.scene_from_dict(tomllib.loads(example.parsed), "<toml block>")
+
+
+def run_python(example) -> None:
+    """A notebook's code cell runs as Python, in the page's namespace."""
+    exec(compile(example.parsed, example.path, "exec"), example.namespace)
+
+
+#: The fenced blocks' languages that run, and those that are not code (quoted output, citations, directives).
+EVALUATED = {"python", "sh", "toml", "ipython3"}
+NOT_CODE = {"text", "bibtex", "{toctree}", "{eval-rst}"}
+
+PARSERS = [
+    PythonCodeBlockParser(),
+    CodeBlockParser("sh", run_shell),
+    CodeBlockParser("toml", check_scene),
+    CodeBlockParser("ipython3", run_python),
+]
+
+
+@pytest.mark.parametrize("page", [pytest.param(page, marks=[pytest.mark.slow] if page in SLOW_PAGES else [])
+                                  for page in PAGES])
+def test_every_code_block_runs(page, tmp_path, monkeypatch):
+    monkeypatch.chdir(sandbox(tmp_path))
+    monkeypatch.setenv("MPLBACKEND", "Agg")
+    document = Document.parse(str(ROOT / page), *PARSERS)
+    fences = re.findall(r"^```(\{code-cell\} *)?([\w{}-]*)", document.text, re.MULTILINE)[::2]  # openings
+    languages = [language for _, language in fences]
+    assert set(languages) <= EVALUATED | NOT_CODE, f"{page}: a code block of a language no test runs: {languages}"
+    examples = list(document)
+    assert len(examples) == sum(language in EVALUATED for language in languages)
+    for example in examples:
+        example.evaluate()
 
 #: The one-liner a Mitsuba user tries first (issue: it aborted with "LLVM ERROR: Cannot select ... fminimum").
 MITSUBA_ONE_LINER = ("import mitsuba as mi; mi.set_variant('llvm_ad_rgb'); "

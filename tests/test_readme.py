@@ -86,7 +86,7 @@ STATED = [
     ("shading bound", f"`≤ {stability.SHADING_BOUND:g}·u·(1 + k)·κ_n`"),
     ("near-surface cases", f"{power(10, exponent_of(max(NEAR_SURFACE_GAPS), 10))} to "
                            f"{power(10, exponent_of(min(NEAR_SURFACE_GAPS), 10))} radii"),
-    ("spectral resolution", f"[--resolution R]   # R = {spectral.DEFAULT_RESOLUTION}"),
+    ("spectral resolution", f"--resolution R (default {spectral.DEFAULT_RESOLUTION})"),
     ("spectral samples", f"on the same {spectral.SAMPLES} × {spectral.SAMPLES} points per pixel"),
     ("white control", f"95th-percentile ΔE2000 {spectral.WHITE_CONTROL_LIMIT:g};"),
     ("pixel checks", f"at {['no', 'one', 'two', 'three', 'four', 'five'][len(spectral.CHECK_QUANTILES)]} pixels per scene"),
