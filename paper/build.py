@@ -22,7 +22,7 @@ from .records import DataError
 INCLUDE = re.compile(r"^<!-- include: (generated/[A-Za-z0-9_.\-]+) -->[ \t]*$", re.MULTILINE)
 #: An image of a generated plot, and the path it names.
 IMAGE = re.compile(r"(!\[[^\]]*\]\()(generated/[A-Za-z0-9_.\-]+)(\))")
-#: A region of a page (the README, docs/*.md) that holds a generated file's text: the opening line names the file.
+#: A region of a page (the README, ``docs/*.md``) that holds a generated file's text: the opening line names the file.
 REGION = re.compile(r"^(<!-- generated: (paper/generated/[A-Za-z0-9_.\-]+\.md) -->\n)(.*?)(^<!-- end generated -->)$",
                     re.MULTILINE | re.DOTALL)
 #: The front matter's bibliography line.
