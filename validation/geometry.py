@@ -41,6 +41,7 @@ from .mitsuba_scene import NEAR_CLIP, scene_extent, to_mitsuba_dict
 from .mitsuba_trace import sensor_rays, trace_front
 from .rays import contains_camera, primary_rays
 from .records import FLAG, NUMBER, OBJECT, TEXT, Field, Schema, write_text
+from .report_pictures import Pictures, explained_text, write_index
 from .runner import RUN_FIELDS, run_checks
 from .timing import timed
 from .variant import describe_libllvm, loaded_libllvm
@@ -152,6 +153,7 @@ class GeometryCheck:
 
     summary: dict
     images: dict
+    pictures: Pictures | None = None  # ours, Mitsuba's and their difference, for every report (report_pictures)
 
 
 def check_scene(scene: Scene, variant: str, reason: str = "", *, mitsuba_side: Scene | None = None) -> GeometryCheck:
@@ -254,7 +256,8 @@ def check_scene(scene: Scene, variant: str, reason: str = "", *, mitsuba_side: S
         images["geometry"] = _code_image(codes, z_beyond | normal_beyond)
     if np.any(image_codes) or image_beyond.any():
         images["image"] = _code_image(image_codes, image_beyond)
-    return GeometryCheck(summary, images)
+    return GeometryCheck(summary, images, Pictures(n_ours_world * 0.5 + 0.5, hits.normal.reshape(n, m, 3) * 0.5 + 0.5,
+                                                   rel_z, codes, REASONS, "relative z error", "world-space normals"))
 
 
 def _worst_ratio(error: np.ndarray, bound: np.ndarray, where: np.ndarray) -> float:
@@ -312,12 +315,14 @@ def write_markdown(folder: Path, results: dict[str, GeometryCheck], variant: str
             write_png(png, image)
             lines.append(f"  ![{name} {kind}]({png.name})")
     write_text(folder / "geometry.md", "\n".join(lines) + "\n")
+    write_index(folder, "geometry", results, _describe)
 
 
 def _describe(name: str, s: dict) -> str:
     return (f"{name}: {'pass' if s['passed'] else 'FAIL'} ({s['mask_disagreements']} mask, "
             f"{s['sphere_disagreements']} sphere disagreements, {s['unexplained_disagreements']} unexplained; "
-            f"max rel z {s['max_rel_z_error']:.1e}; {s['seconds']:.2f} s)")
+            f"max rel z {s['max_rel_z_error']:.1e}; {s['seconds']:.2f} s)"
+            + (f"; {why}" if (why := explained_text(s["explained"])) else ""))
 
 
 def main(args) -> int:

@@ -58,6 +58,7 @@ from .mitsuba_trace import trace_front
 from .perceptual import perceptual
 from .rays import contains_camera, primary_rays
 from .records import FLAG, LIST, NUMBER, TEXT, Field, Schema, write_text
+from .report_pictures import Pictures, explained_text, write_index
 from .runner import RUN_FIELDS, run_checks
 from .timing import timed
 from .variant import describe_libllvm, loaded_libllvm
@@ -476,6 +477,7 @@ class ShadingCheck:
 
     summary: dict
     images: dict
+    pictures: Pictures | None = None  # ours, Mitsuba's and their difference, for every report (report_pictures)
 
 
 def check_scene(scene: Scene, variant: str, reason: str = "", *, max_spp: int = MAX_SPP,
@@ -544,7 +546,8 @@ def check_scene(scene: Scene, variant: str, reason: str = "", *, max_spp: int = 
             classes[codes == code] = colour
         images["deterministic_classes.png"] = classes
     images.update(z_images)
-    return ShadingCheck(summary, images)
+    return ShadingCheck(summary, images, Pictures(ours, theirs, error.max(axis=-1), codes, CAUSES,
+                                                  "absolute error, largest channel", "pixel centres"))
 
 
 # --- the command ---------------------------------------------------------------------------------
@@ -603,6 +606,7 @@ def write_markdown(folder: Path, results: dict[str, ShadingCheck], variant: str,
             (write_png if image_name.endswith(".png") else write_exr)(path, image)
             lines.append(f"|  | `{path.name}` |  |  |  |  |  |  |  |  |  |  |")
     write_text(folder / "shading.md", "\n".join(lines) + "\n")
+    write_index(folder, "shading", results, _describe)
 
 
 def _describe(name: str, s: dict) -> str:
@@ -611,7 +615,8 @@ def _describe(name: str, s: dict) -> str:
     verdict = {True: "pass", False: "FAIL", None: "NOT TESTED"}[s["passed"]]
     return (f"{name}: {verdict} (max abs error {s['deterministic_max_abs_error']:.1e}, "
             f"{s['unexplained_pixels']} unexplained; {_statistical_text(s)} at {s['spp']} spp, "
-            f"min detectable bias {_bias_text(s)}; {s['seconds']:.1f} s)")
+            f"min detectable bias {_bias_text(s)}; {s['seconds']:.1f} s)"
+            + (f"; {why}" if (why := explained_text({c: s[f"explained_{c}"] for c in CAUSES.values()})) else ""))
 
 
 def main(args) -> int:
