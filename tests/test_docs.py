@@ -137,3 +137,12 @@ def test_the_startup_hook_leaves_a_users_libllvm_and_can_be_turned_off():
     pytest.importorskip("drjit", reason="drjit is not installed (pip install '.[drjit]')")
     assert hook_state(DRJIT_LIBLLVM_PATH="/my/libLLVM.so") == "True\n/my/libLLVM.so\n"
     assert hook_state(RAYCAST_NO_LIBLLVM_HOOK="1") == "False\nNone\n"
+
+
+def test_a_measured_libllvm_is_recorded_relative_to_the_environment():
+    from validation.measure import environment_relative
+
+    inside = {"path": str(Path(sys.prefix) / "lib" / "libLLVM.so.23.1"), "version": "23.1.4"}
+    assert environment_relative(inside) == {"path": "<environment>/lib/libLLVM.so.23.1", "version": "23.1.4"}
+    assert environment_relative({"path": "/usr/lib/libLLVM-15.so", "version": "15"})["path"] == "/usr/lib/libLLVM-15.so"
+    assert environment_relative(None) is None

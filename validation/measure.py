@@ -16,9 +16,11 @@ from __future__ import annotations
 import os
 import platform
 import statistics
+import sys
 import time
 from dataclasses import dataclass
 from importlib import metadata
+from pathlib import Path
 
 from reference.numpy_backend.loop import cpu_count
 
@@ -120,8 +122,27 @@ def machine() -> dict:
         "mitsuba": version("mitsuba"),
         "drjit": version("drjit"),
         "load_average_1min": os.getloadavg()[0] if hasattr(os, "getloadavg") else None,
-        "libllvm": loaded_libllvm(),
+        "libllvm": environment_relative(loaded_libllvm()),
     })
+
+
+def environment_relative(libllvm: dict | None) -> dict | None:
+    """``libllvm`` with a path inside this Python environment written from it, as ``<environment>/lib/...``.
+
+    A record then names the library the environment installed, not the folder of the machine that made it.
+
+    >>> environment_relative({"path": sys.prefix + "/lib/libLLVM.so.23.1", "version": "23.1.4"})["path"]
+    '<environment>/lib/libLLVM.so.23.1'
+    >>> environment_relative({"path": "/usr/lib/libLLVM-15.so", "version": "15.0.6"})["path"]
+    '/usr/lib/libLLVM-15.so'
+    """
+    if not libllvm or not libllvm.get("path"):
+        return libllvm
+    try:
+        inside = Path(libllvm["path"]).relative_to(Path(sys.prefix))
+    except ValueError:
+        return libllvm
+    return {**libllvm, "path": f"<environment>/{inside.as_posix()}"}
 
 
 def describe(info: dict) -> str:
