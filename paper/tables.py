@@ -11,6 +11,7 @@ import math
 from collections.abc import Iterable, Sequence
 
 from validation import geometry
+from validation.convergence import equal_error, method_label, methods  # noqa: F401 (paper.sentences, paper.plots)
 
 #: Significant digits of every measured number the paper shows.
 DIGITS = 3
@@ -249,40 +250,6 @@ def stability_cases_table(cases: list[dict]) -> str:
         reasons.setdefault(c["case"], c["reason"])
     return markdown_table(("Case", "Why it is stiff"), [(f"`{k}`", v) for k, v in reasons.items()],
                           "The stability cases.")
-
-
-def method_label(point: dict) -> str:
-    """A convergence method and its precision or variant, as one label (``reference float64``)."""
-    return f"{point['method']} {point['precision_or_variant']}"
-
-
-def methods(points: list[dict]) -> dict[str, list[dict]]:
-    """The points of one scene grouped by :func:`method_label`, each group sorted by samples."""
-    groups: dict[str, list[dict]] = {}
-    for point in points:
-        groups.setdefault(method_label(point), []).append(point)
-    return {label: sorted(group, key=lambda p: p["samples"]) for label, group in groups.items()}
-
-
-def equal_error(points: list[dict]) -> tuple[float | None, dict[str, dict | None]]:
-    """The smallest RMSE every method reaches, and each method's fastest point that reaches it.
-
-    Returns ``(target, {label: point or None})``; ``target`` is ``None`` when some
-    method has no finite RMSE at all.
-    """
-    groups = methods(points)
-    best = []
-    for group in groups.values():
-        finite = [p["rmse"] for p in group if p["rmse"] is not None and math.isfinite(p["rmse"])]
-        if not finite:
-            return None, {label: None for label in groups}
-        best.append(min(finite))
-    target = max(best)
-    fastest = {}
-    for label, group in groups.items():
-        reached = [p for p in group if p["rmse"] is not None and p["rmse"] <= target and p["seconds"] is not None]
-        fastest[label] = min(reached, key=lambda p: p["seconds"]) if reached else None
-    return target, fastest
 
 
 def convergence_table(scenes: list[dict]) -> str:

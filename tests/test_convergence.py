@@ -109,3 +109,37 @@ def test_a_study_without_mitsuba_writes_its_schemas_records(monkeypatch, tmp_pat
     result = convergence.study(str(path), resolution=8, variants=())
     assert tuple(result) == convergence.SCENE.names()
     assert [tuple(p) for p in result["points"]] == [convergence.POINT.names()] * 4
+
+
+def test_both_backends_are_studied_and_make_the_same_errors(monkeypatch):
+    pytest.importorskip("drjit", reason="drjit is not installed (pip install '.[drjit]')")
+    monkeypatch.setattr(convergence, "REFERENCE_SAMPLES", (1, 2))
+    scene = make_scene(**SCENE)
+    truth, _ = convergence.ground_truth(scene, 8)
+    points = convergence.reference_points(scene, truth, backends=("numpy", "drjit"))
+    by_label = convergence.methods(points)
+    assert set(by_label) == {"reference float64", "reference float32", "reference drjit float64",
+                             "reference drjit float32"}
+    for precision in convergence.REFERENCE_PRECISIONS:
+        numpy_rmse = [p["rmse"] for p in by_label[f"reference {precision}"]]
+        drjit_rmse = [p["rmse"] for p in by_label[f"reference drjit {precision}"]]
+        np.testing.assert_allclose(drjit_rmse, numpy_rmse, rtol=1e-4)
+    assert "drjit" in convergence.available_backends()
+
+
+def test_the_time_to_error_table_and_s_vs_2s_in_words():
+    import doctest
+
+    failed, tried = doctest.testmod(convergence)
+    assert tried >= 3 and failed == 0
+    points = [{"method": "a", "precision_or_variant": "x", "samples": s, "seconds": float(s), "rmse": 0.1 / s}
+              for s in (1, 10, 100)]
+    points += [{"method": "b", "precision_or_variant": "y", "samples": 1, "seconds": 0.5, "rmse": 0.02}]
+    header, rows = convergence.equal_error_rows({"points": points})
+    assert header == ["RMSE at most", "a x (s)", "b y (s)"]
+    assert rows[0] == [0.02, 10.0, 0.5]  # the smallest RMSE both reach, and each one's time to it
+    assert [row[0] for row in rows[1:]] == list(convergence.ERROR_TARGETS)
+    assert rows[-1] == [1e-3, 100.0, None]  # b never reaches 1e-3
+    words = convergence.s_vs_2s_words({"ground_truth_samples": 64, "s_vs_2s_rmse": 1e-5,
+                                       "smallest_rmse_plotted": 1e-4, "ground_truth_converged": True})
+    assert "S = 64" in words and "2S = 128" in words and "below the smallest error plotted" in words
