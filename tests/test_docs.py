@@ -146,3 +146,30 @@ def test_a_measured_libllvm_is_recorded_relative_to_the_environment():
     assert environment_relative(inside) == {"path": "<environment>/lib/libLLVM.so.23.1", "version": "23.1.4"}
     assert environment_relative({"path": "/usr/lib/libLLVM-15.so", "version": "15"})["path"] == "/usr/lib/libLLVM-15.so"
     assert environment_relative(None) is None
+
+
+@pytest.mark.slow
+def test_the_docs_build_without_a_warning(tmp_path):
+    """``make docs``'s build, into a temporary folder: warnings are errors, and the tutorials run in it."""
+    pytest.importorskip("sphinx", reason="the docs extra is not installed (pip install '.[docs]')")
+    out = tmp_path / "html"
+    run = subprocess.run([sys.executable, "-m", "sphinx", "-W", "--keep-going", "-E", "-b", "html", "-q",
+                          "-d", str(tmp_path / "doctrees"), str(DOCS), str(out)],
+                         capture_output=True, text=True, timeout=1800, cwd=ROOT)
+    assert run.returncode == 0, run.stderr[-4000:]
+    for tutorial in ("report_steps", "validate_your_scene", "gradients"):
+        page = (out / "tutorials" / f"{tutorial}.html").read_text(encoding="utf-8")
+        assert "<img" in page, f"{tutorial}: no image inline"
+    assert (out / "generated" / "reference.equations.hit.html").is_file()  # the API reference follows the packages
+
+
+def test_every_file_the_pages_name_exists():
+    """A path of the project named in README or docs/ (``reference/...py``) is a file: names follow the code."""
+    named = set()
+    for page in PAGES:
+        text = (ROOT / page).read_text(encoding="utf-8")
+        named |= set(re.findall(r"`((?:reference|raycast|validation|figures|paper|tests|startup|docs)/[\w/.-]+\.(?:py|toml|md|pth))`", text))
+    assert len(named) > 50
+    placeholders = {path for path in named if re.search(r"[A-Z]{2}", path)}  # figures/scenes/figNN_slug.toml
+    missing = sorted(path for path in named - placeholders if not (ROOT / path).is_file())
+    assert not missing, f"the pages name files that do not exist: {missing}"

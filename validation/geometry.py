@@ -303,8 +303,10 @@ def write_markdown(folder: Path, results: dict[str, GeometryCheck], variant: str
     ]
     for name, check in results.items():
         lines.append(_row(name, check.summary))
-    lines += ["", "Explained disagreements: silhouette (blue), tie (yellow), camera inside a sphere (grey), "
-              "near clip (green); unexplained (red); z or normal beyond its bound (magenta).", ""]
+    if any(check.images for check in results.values()):  # the legend of the disagreement images, where written
+        lines += ["", "Explained disagreements: silhouette (blue), tie (yellow), camera inside a sphere (grey), "
+                  "near clip (green); unexplained (red); z or normal beyond its bound (magenta).", ""]
+    lines += ["", "Every scene's pictures, ours, Mitsuba's and their difference, are in `index.md`.", ""]
     for name, check in results.items():
         explained = ", ".join(f"{k}: {v}" for k, v in check.summary["explained"].items()) or "none"
         image_explained = ", ".join(f"{k}: {v}" for k, v in check.summary["image_explained"].items()) or "none"
