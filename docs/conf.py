@@ -52,6 +52,9 @@ numpydoc_show_class_members = False
 numpydoc_validation_checks = set()
 numpydoc_xref_param_type = False
 
+# pydata-sphinx-theme is the theme of the NumPy, SciPy, scikit-image and Matplotlib documentation: a
+# reader coming from them finds the same layout (sections in the top bar, the page's contents on
+# the right, numpydoc sections and notebook outputs styled alike), and it needs no JavaScript build.
 html_theme = "pydata_sphinx_theme"
 html_title = "raycast-reference"
 html_theme_options = {
