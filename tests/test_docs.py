@@ -17,6 +17,7 @@ import sys
 import tomllib
 from pathlib import Path
 
+import numpy as np
 import pytest
 from sybil.document import Document
 from sybil.parsers.myst import CodeBlockParser, PythonCodeBlockParser
@@ -173,3 +174,16 @@ def test_every_file_the_pages_name_exists():
     placeholders = {path for path in named if re.search(r"[A-Z]{2}", path)}  # figures/scenes/figNN_slug.toml
     missing = sorted(path for path in named - placeholders if not (ROOT / path).is_file())
     assert not missing, f"the pages name files that do not exist: {missing}"
+
+
+def test_the_readmes_example_scene_is_the_file_and_its_image_is_current():
+    from PIL import Image
+
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    example = DOCS / "examples" / "example.toml"
+    assert f"```toml\n{example.read_text(encoding='utf-8')}```" in readme
+    image = reference.render(reference.load_scene(example), outputs=("image",)).image
+    from reference.encoding import encode_8bit
+
+    committed = np.asarray(Image.open(DOCS / "examples" / "example.png").convert("RGB"))
+    assert np.array_equal(committed, encode_8bit(image)), "run: raycast render docs/examples/example.toml -o docs/examples/example.png"
