@@ -61,3 +61,18 @@ def prepare_libllvm() -> str:
         return "system"
     os.environ[LIBLLVM_VARIABLE] = library
     return "environment"
+
+
+def libllvm_fix() -> str:
+    """What to do when Dr.Jit loaded a libLLVM too old for it, in words for an error message.
+
+    Where this environment has its own libLLVM, Dr.Jit was imported before it was
+    chosen (or ``DRJIT_LIBLLVM_PATH`` names another): the fix is that variable.
+    Otherwise the environment needs one.
+    """
+    library = environment_libllvm()
+    if library is not None and os.environ.get(LIBLLVM_VARIABLE) != library:
+        return (f"this environment has {library}: set {LIBLLVM_VARIABLE}={library} before drjit is first imported "
+                f"(see docs/install.md, 'Mitsuba, Dr.Jit and libLLVM')")
+    return (f"pip install karellen-llvm-core into this environment, or set {LIBLLVM_VARIABLE} to a libLLVM 17 or "
+            f"newer (see docs/install.md, 'Mitsuba, Dr.Jit and libLLVM')")

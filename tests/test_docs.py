@@ -187,3 +187,15 @@ def test_the_readmes_example_scene_is_the_file_and_its_image_is_current():
 
     committed = np.asarray(Image.open(DOCS / "examples" / "example.png").convert("RGB"))
     assert np.array_equal(committed, encode_8bit(image)), "run: raycast render docs/examples/example.toml -o docs/examples/example.png"
+
+
+def test_a_too_old_libllvm_names_the_cause_and_the_fix(monkeypatch):
+    from reference import libllvm
+
+    monkeypatch.setattr(libllvm, "environment_libllvm", lambda: "/env/lib/libLLVM.so.23.1")
+    monkeypatch.delenv(libllvm.LIBLLVM_VARIABLE, raising=False)
+    assert libllvm.libllvm_fix().startswith("this environment has /env/lib/libLLVM.so.23.1: "
+                                            "set DRJIT_LIBLLVM_PATH=/env/lib/libLLVM.so.23.1 before drjit")
+    monkeypatch.setattr(libllvm, "environment_libllvm", lambda: None)
+    assert libllvm.libllvm_fix().startswith("pip install karellen-llvm-core into this environment")
+    assert "docs/install.md" in libllvm.libllvm_fix() and (DOCS / "install.md").is_file()

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import drjit as dr
 
 from ..errors import SceneError
-from ..libllvm import LIBLLVM_VARIABLE
+from ..libllvm import libllvm_fix
 
 #: The oldest libLLVM Dr.Jit's LLVM backend renders with (older ones abort on its kernels).
 LLVM_MAJOR = 17
@@ -29,7 +29,7 @@ def device() -> tuple[str, str]:
         return "llvm", f"no CUDA device; Dr.Jit's LLVM backend on the CPU (libLLVM {'.'.join(map(str, version))})"
     found = f"libLLVM {'.'.join(map(str, version))}" if version[0] >= 0 else "no libLLVM"
     raise SceneError("render.backend", "", f"Dr.Jit found no CUDA device and {found}; its LLVM backend needs "
-                     f"libLLVM >= {LLVM_MAJOR} (pip install karellen-llvm-core, or set {LIBLLVM_VARIABLE})")
+                     f"libLLVM >= {LLVM_MAJOR}: {libllvm_fix()}")
 
 
 @dataclass(frozen=True)
