@@ -73,7 +73,7 @@ from reference.scenefile import load_scene
 
 from . import all_lights
 from .many_spheres import sphere_field
-from .measure import describe, machine, time_call
+from .measure import describe, environment_relative, machine, time_call
 from .mitsuba_render import load_direct, render_loaded
 from .records import FLAG, LIST, NUMBER, OBJECT, TEXT, Field, Schema, check_writable, markdown_table, write_json
 from .timing import timed
@@ -674,7 +674,7 @@ def main(args) -> int:
         measured[name] = measure()
     results["throughput"] = measured.pop("throughput")
     results["load_average_after"] = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
-    info["libllvm"] = loaded_libllvm()  # loaded by the first Mitsuba measurement
+    info["libllvm"] = environment_relative(loaded_libllvm())  # loaded by the first Mitsuba measurement
     results["scaling"] = {name: [SCALING[name].check(row) for row in rows] for name, rows in measured.items()}
     _print("Throughput at 1024 x 1024, 1 sample per pixel, shadows on (interleaved rounds, scene by scene)",
            results["throughput"], ["scene", "renderer", "variant", "device", "integrator", "equal_work", "seconds",

@@ -46,7 +46,7 @@ from reference import render
 from reference.scene import MAX_SAMPLES
 from reference.scenefile import load_scene
 
-from .measure import describe, machine, time_call
+from .measure import describe, environment_relative, machine, time_call
 from .metrics import RELATIVE_MSE_EPSILON, errors
 from .mitsuba_render import mitsuba_renderer
 from .records import (FLAG, LIST, NUMBER, OBJECT, TEXT, Field, Schema, check_writable, markdown_table, write_json,
@@ -402,7 +402,7 @@ def main(args) -> int:
     with tqdm(total=total, desc="convergence", unit="point", disable=not sys.stderr.isatty(), file=sys.stderr) as bar:
         for path in args.scenes:
             results["scenes"].append(study(path, resolution, variants, bar, overrides, backends))
-    results["machine"]["libllvm"] = loaded_libllvm()  # loaded by the first Mitsuba measurement
+    results["machine"]["libllvm"] = environment_relative(loaded_libllvm())  # loaded by the first Mitsuba measurement
     for result in results["scenes"]:
         print(f"{result['scene']}: {s_vs_2s_words(result)}")
         for p in result["points"]:
