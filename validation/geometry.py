@@ -45,6 +45,7 @@ from .mitsuba_trace import sensor_rays, trace_front
 from .mutants import MUTANTS, cell, matrix_markdown, mutated, our_scene, rejected_text
 from .rays import contains_camera, primary_rays
 from .records import FLAG, NUMBER, OBJECT, TEXT, Field, Schema, write_text
+from .report_pictures import Pictures, explained_text, write_index
 from .runner import RUN_FIELDS, run_checks
 from .timing import timed
 from .variant import describe_libllvm, loaded_libllvm
@@ -155,6 +156,7 @@ class GeometryCheck:
 
     summary: dict
     images: dict
+    pictures: Pictures | None = None  # ours, Mitsuba's and their difference, for every report (report_pictures)
 
 
 def _differ(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -286,7 +288,8 @@ def check_scene(scene: Scene, variant: str, reason: str = "", *, mitsuba_side: S
         images["geometry"] = _code_image(codes, z_beyond | normal_beyond)
     if np.any(image_codes) or image_beyond.any():
         images["image"] = _code_image(image_codes, image_beyond)
-    return GeometryCheck(summary, images)
+    return GeometryCheck(summary, images, Pictures(n_ours_world * 0.5 + 0.5, hits.normal.reshape(n, m, 3) * 0.5 + 0.5,
+                                                   rel_z, codes, REASONS, "relative z error", "world-space normals"))
 
 
 def _worst_ratio(error: np.ndarray, bound: np.ndarray, where: np.ndarray) -> float:
@@ -332,8 +335,10 @@ def write_markdown(folder: Path, results: dict[str, GeometryCheck], variant: str
     ]
     for name, check in results.items():
         lines.append(_row(name, check.summary))
-    lines += ["", "Explained disagreements: silhouette (blue), tie (yellow), camera inside a sphere (grey), "
-              "near clip (green); unexplained (red); z or normal beyond its bound (magenta).", ""]
+    if any(check.images for check in results.values()):  # the legend of the disagreement images, where written
+        lines += ["", "Explained disagreements: silhouette (blue), tie (yellow), camera inside a sphere (grey), "
+                  "near clip (green); unexplained (red); z or normal beyond its bound (magenta).", ""]
+    lines += ["", "Every scene's pictures, ours, Mitsuba's and their difference, are in `index.md`.", ""]
     for name, check in results.items():
         explained = ", ".join(f"{k}: {v}" for k, v in check.summary["explained"].items()) or "none"
         image_explained = ", ".join(f"{k}: {v}" for k, v in check.summary["image_explained"].items()) or "none"
@@ -349,12 +354,14 @@ def write_markdown(folder: Path, results: dict[str, GeometryCheck], variant: str
               "where one of its comparisons fails; · : it changes no z, sphere or normal.", "",
               *matrix_markdown({name: check.summary for name, check in results.items()})]
     write_text(folder / "geometry.md", "\n".join(lines) + "\n")
+    write_index(folder, "geometry", results, _describe)
 
 
 def _describe(name: str, s: dict) -> str:
     return (f"{name}: {'pass' if s['passed'] else 'FAIL'} ({s['mask_disagreements']} mask, "
             f"{s['sphere_disagreements']} sphere disagreements, {s['unexplained_disagreements']} unexplained; "
-            f"max rel z {s['max_rel_z_error']:.1e}; {rejected_text(s['mutants'])}; {s['seconds']:.2f} s)")
+            f"max rel z {s['max_rel_z_error']:.1e}; {rejected_text(s['mutants'])}; {s['seconds']:.2f} s)"
+            + (f"; {why}" if (why := explained_text(s["explained"])) else ""))
 
 
 def main(args) -> int:

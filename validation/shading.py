@@ -73,6 +73,7 @@ from .mutants import MUTANTS, cell, matrix_markdown, mutated, our_scene, rejecte
 from .perceptual import perceptual
 from .rays import contains_camera, primary_rays, toward_light_rows
 from .records import FLAG, LIST, NUMBER, OBJECT, TEXT, Field, Schema, write_text
+from .report_pictures import Pictures, explained_text, write_index
 from .runner import RUN_FIELDS, run_checks
 from .timing import timed
 from .variant import describe_libllvm, loaded_libllvm
@@ -527,6 +528,7 @@ class ShadingCheck:
 
     summary: dict
     images: dict
+    pictures: Pictures | None = None  # ours, Mitsuba's and their difference, for every report (report_pictures)
 
 
 def check_scene(scene: Scene, variant: str, reason: str = "", *, max_spp: int = MAX_SPP,
@@ -605,7 +607,8 @@ def check_scene(scene: Scene, variant: str, reason: str = "", *, max_spp: int = 
             classes[codes == code] = colour
         images["deterministic_classes.png"] = classes
     images.update(z_images)
-    return ShadingCheck(summary, images)
+    return ShadingCheck(summary, images, Pictures(ours, theirs, error.max(axis=-1), codes, CAUSES,
+                                                  "absolute error, largest channel", "pixel centres"))
 
 
 # --- the command ---------------------------------------------------------------------------------
@@ -671,6 +674,7 @@ def write_markdown(folder: Path, results: dict[str, ShadingCheck], variant: str,
               "(✗) where it leaves a pixel unexplained; · : it changes no pixel of our image.", "",
               *matrix_markdown({name: check.summary for name, check in results.items() if check.summary["expressible"]})]
     write_text(folder / "shading.md", "\n".join(lines) + "\n")
+    write_index(folder, "shading", results, _describe)
 
 
 def _describe(name: str, s: dict) -> str:
@@ -679,7 +683,8 @@ def _describe(name: str, s: dict) -> str:
     verdict = {True: "pass", False: "FAIL", None: "NOT TESTED"}[s["passed"]]
     return (f"{name}: {verdict} (max abs error {s['deterministic_max_abs_error']:.1e}, "
             f"{s['unexplained_pixels']} unexplained; {_statistical_text(s)} at {s['spp']} spp, "
-            f"min detectable bias {_bias_text(s)}; {rejected_text(s['mutants'])}; {s['seconds']:.1f} s)")
+            f"min detectable bias {_bias_text(s)}; {rejected_text(s['mutants'])}; {s['seconds']:.1f} s)"
+            + (f"; {why}" if (why := explained_text({c: s[f"explained_{c}"] for c in CAUSES.values()})) else ""))
 
 
 def main(args) -> int:
