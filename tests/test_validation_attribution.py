@@ -1,7 +1,7 @@
 """Who computes what: the checks' declarations build their Mitsuba scenes, and every sentence about it agrees.
 
-The declarations are :mod:`validation.attribution`'s; the table the README and the paper show is generated
-from them (``paper/generate.py: attribution_rows``). A sentence of the README's validation section or the
+The declarations are :mod:`validation.attribution`'s; the table the validation page and the paper show is generated
+from them (``paper/generate.py: attribution_rows``). A sentence of the validation page (docs/validation.md) or the
 paper's Validation section that says which component Mitsuba or our code computes must be one of
 :data:`CLAIMS`, each checked here against the declarations over the scene files the checks run on.
 """
@@ -50,29 +50,29 @@ def _diffuse_only_without_specular(rows):
 
 #: Every sentence about who computes what, by its source and opening words, and its check.
 CLAIMS = {
-    ("README", "Mitsuba's camera and ray/sphere intersection serve every check."):
+    ("docs", "Mitsuba's camera and ray/sphere intersection serve every check."):
         lambda rows: all(owners(rows, c, k) == {attribution.MITSUBA} for c in rows for k in ("sensor", "intersection")),
-    ("README", "Every report figure has a specular term, so every figure is shaded by our BSDF"): _figures_use_phong,
-    ("README", "Mitsuba's `diffuse` BSDF shades only the Lambert-only spheres"): _diffuse_only_without_specular,
-    ("README", "The pixel-centre comparison runs our integrator, `all_lights`, on Mitsuba's camera rays"):
+    ("docs", "Every report figure has a specular term, so every figure is shaded by our BSDF"): _figures_use_phong,
+    ("docs", "Mitsuba's `diffuse` BSDF shades only the Lambert-only spheres"): _diffuse_only_without_specular,
+    ("docs", "The pixel-centre comparison runs our integrator, `all_lights`, on Mitsuba's camera rays"):
         lambda rows: (share(rows, "pixel centres", "integrator", "all_lights") == (rows["pixel centres"]["scenes"],) * 2
                       and 0 < share(rows, "z-test", "integrator", "direct")[0] < rows["z-test"]["scenes"]
                       and share(rows, "z-test", "integrator", "all_lights")[0] > 0),
-    ("README", "Our code multiplies every image Mitsuba renders by the dynamic-range scale."):
+    ("docs", "Our code multiplies every image Mitsuba renders by the dynamic-range scale."):
         lambda rows: all(owners(rows, c, "scaling") == {attribution.OURS} for c in rows if c != "geometry")
         and owners(rows, "geometry", "scaling") == {attribution.NONE},
-    ("README", "**Shading** (`validation/shading.py`), before post steps and with each scene's own shadow"):
+    ("docs", "**Shading** (`validation/shading.py`), before post steps and with each scene's own shadow"):
         lambda rows: "the scene’s own" in rows["pixel centres"]["shadows"]
         and rows["z-test"]["shadows"].count("on (") == 1,
-    ("README", "(1) at pixel centres, every light summed by our `validation/all_lights.py`"):
+    ("docs", "(1) at pixel centres, every light summed by our `validation/all_lights.py`"):
         lambda rows: share(rows, "pixel centres", "integrator", "all_lights")[0] == rows["pixel centres"]["scenes"]
         and all(dict(attribution.pixel_centres(scene).options)["shadows"] == scene.render.shadows
                 for scene in (load_scene(p) for p in FIGURE_SCENES)),
-    ("README", "A sphere containing the camera (`geo_inside_sphere`) is compared in the shading check through"):
+    ("docs", "A sphere containing the camera (`geo_inside_sphere`) is compared in the shading check through"):
         lambda rows: all(d.integrator == attribution.ALL_LIGHTS and dict(d.options)["front_steps"] == 1
                          for d in (check(load_scene(ROOT / "validation" / "scenes" / "geo_inside_sphere.toml"))
                                    for check in (attribution.pixel_centres, attribution.ztest))),
-    ("README", "The translation: a Lambert-only sphere is Mitsuba's `diffuse`"):
+    ("docs", "The translation: a Lambert-only sphere is Mitsuba's `diffuse`"):
         lambda rows: (attribution.POINT.owner, attribution.STRIPES.owner, attribution.PHONG.owner,
                       attribution.CONSTANT.owner, attribution.DIFFUSE.owner, attribution.AREA.owner)
         == (attribution.OURS,) * 3 + (attribution.MITSUBA,) * 3,
@@ -104,10 +104,9 @@ def sentences(text: str) -> list[str]:
 
 
 def texts() -> dict[str, str]:
-    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    page = (ROOT / "docs" / "validation.md").read_text(encoding="utf-8")
     paper = (ROOT / "paper" / "paper.md").read_text(encoding="utf-8")
-    return {"README": _section(readme, "## Validation against Mitsuba 3", "<!-- section: stability -->"),
-            "paper": _section(paper, "# Validation", "# Numerical stability")}
+    return {"docs": page, "paper": _section(paper, "# Validation", "# Numerical stability")}
 
 
 def test_every_sentence_about_who_computes_what_is_a_checked_claim():
