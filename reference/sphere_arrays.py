@@ -28,9 +28,9 @@ class SphereArrays:
         self.specular = np.array([s.specular for s in spheres], dtype=dtype).reshape(-1, 3)
         self.albedo = [s.albedo for s in spheres]
         self.patterned = not all(a.uniform for s in spheres for a in s.albedo)
-        self.uniform_albedo = np.array(
-            [[a.peak if a.uniform else 0 for a in s.albedo] for s in spheres], dtype=dtype
-        ).reshape(-1, 3)
+        # a uniform entry is a float (its peak): read as one array, without a call per entry, where all are
+        entries = self.albedo if not self.patterned else [[a.peak if a.uniform else 0 for a in e] for e in self.albedo]
+        self.uniform_albedo = np.array(entries, dtype=dtype).reshape(-1, 3)
 
     @staticmethod
     def gather(columns: np.ndarray, which: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
