@@ -479,8 +479,8 @@ def exceptions_table(geometry_rows: list[dict] | None, shading_rows: list[dict])
              "tie": ("two spheres at the same z", "within the computed bound E_t of each"),
              "near clip": ("a hit closer than Mitsuba's near clip", "within twice the near-clip distance"),
              "camera inside sphere": ("the camera inside a sphere: Mitsuba sees its inside wall, the report culls it",
-                                      "not compared in Mitsuba's render; compared ray by ray, where back faces are "
-                                      "stepped over")}
+                                      "not compared in Mitsuba's `aov` render; compared ray by ray and by the "
+                                      "shading check, both stepping over back faces")}
     for reason, (what, treatment) in words.items():
         for comparison, name in ((2, "geometry: our rays"), (3, "geometry: Mitsuba's render")):
             counts = {r["scene"]: by_cause(r)[reason][comparison - 2] for r in geometry_rows}
