@@ -71,7 +71,7 @@ from reference import render
 from reference.scene import Light
 from reference.scenefile import load_scene
 
-from . import all_lights, fused_limit
+from . import all_lights, attribution, fused_limit
 from .many_spheres import sphere_field
 from .measure import describe, environment_relative, machine, time_call
 from .mitsuba_render import load_direct, render_loaded
@@ -478,7 +478,7 @@ def cold_compile_seconds(name: str, precision: str) -> float:
 def _mitsuba(variant: str, integrator: str) -> Renderer:
     def prepare(scene):
         use_variant(variant)
-        loaded = load_direct(scene, 1, False, 0, integrator={"type": integrator})
+        loaded = load_direct(scene, 1, False, 0, declaration=attribution.bench(integrator))
         return (lambda: render_loaded(loaded, 0)), variant
 
     device = next((d for d in ("cuda", "llvm") if variant.startswith(d)), "scalar")
