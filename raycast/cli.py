@@ -38,7 +38,7 @@ _RUNNERS = {
     "fit": "raycast.fit:main",
 }
 
-#: What ``raycast`` exits with, the same for every subcommand (README, "Exit codes").
+#: What ``raycast`` exits with, the same for every subcommand (docs/cli.md, "Exit codes").
 EXIT_OK, EXIT_CHECK_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 #: The signals that end a command as Ctrl-C does (exit code 128 + the signal's number: 143, 129).
 TERMINATING = ("SIGTERM", "SIGHUP")
@@ -177,7 +177,7 @@ def build_parser() -> argparse.ArgumentParser:
                     f"terminated (SIGTERM, SIGHUP). {LINKS}")
     parser.add_argument("--version", action="version", version=f"raycast {_version()}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    scene_help = "scene file (TOML; README, 'The scene file')"
+    scene_help = "scene file (TOML; docs/scene.md)"
 
     render = _command(sub, "render", "render a scene file to PNG, EXR or NPZ",
                       "PNG: 8-bit, clipped to [0, 1]; EXR: linear float32 RGB, unclipped; NPZ: the arrays image, z, "

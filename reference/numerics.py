@@ -3,7 +3,7 @@
 The scene file's ``render.numerics`` names one of two sets of formulas:
 ``"report"``, the report's own, line for line, and ``"stable"``, the same
 quantities computed free of the cancellation, overflow and underflow that
-make the report's fragile at extreme scales (README, "Numerical stability").
+make the report's fragile at extreme scales (docs/stability.md).
 They differ in six places, the members of :class:`Numerics`: the hit, the
 surface point and normal, the view vector, the light vector and its distance,
 the specular term and saturation.

@@ -1,7 +1,7 @@
 """The scene: camera, render settings, spheres and lights, as frozen dataclasses that check themselves.
 
 Every default here is the documented default of the scene file format (see
-README, "The scene file"): a scene file states only what differs from these.
+docs/scene.md): a scene file states only what differs from these.
 Constructing any of these types with a bad value raises
 :class:`~reference.errors.SceneError` naming the type, the field and the
 problem (``Sphere: radius: must be > 0, got -1``); the scene file
@@ -37,7 +37,7 @@ MAX_SAMPLES = 64
 #: (:mod:`reference.drjit_backend`, the same equations as one kernel).
 BACKENDS = ("numpy", "drjit")
 #: The magnitudes each precision holds at full precision: its smallest normal and its largest finite number.
-#: A scene file's every nonzero number must lie within its precision's (README, "The scene file").
+#: A scene file's every nonzero number must lie within its precision's (docs/scene.md).
 RANGES = {name: (float(np.finfo(name).tiny), float(np.finfo(name).max)) for name in ("float32", "float64")}
 FLOAT32_RANGE = RANGES["float32"]
 #: Fields that hold unit directions: a component below float32's range is 0 to its rounding, and is allowed.
@@ -187,7 +187,7 @@ class Bloom:
 
 @dataclass(frozen=True)
 class RenderSettings:
-    """How to render: see README, "The scene file", table ``[render]``."""
+    """How to render: see docs/scene.md, table ``[render]``."""
 
     numerics: str = "report"
     precision: str = "float64"

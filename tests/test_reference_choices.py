@@ -1,4 +1,4 @@
-"""Where the report is silent or ambiguous, the choice made (README, "Choices ...") is tested here."""
+"""Where the report is silent or ambiguous, the choice made (docs/equations.md, "Choices ...") is tested here."""
 
 import numpy as np
 

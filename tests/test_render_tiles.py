@@ -27,7 +27,7 @@ RESOLUTION = (300, 270)
 
 
 def _slopes(camera, samples):
-    """``x/f`` and ``y/f`` of the image-plane points, from README, "Geometry and orientation"."""
+    """``x/f`` and ``y/f`` of the image-plane points, from docs/scene.md, "Geometry and orientation"."""
     n, m = camera.resolution
     x = ((np.arange(n * samples) + 0.5) / (n * samples) - 0.5) * camera.field_of_view
     y = ((np.arange(m * samples) + 0.5) / (m * samples) - 0.5) * camera.field_of_view * m / n

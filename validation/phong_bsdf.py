@@ -15,7 +15,7 @@ toward the light, ``R(wo) = (-wo.x, -wo.y, wo.z)``), 0 where ``wi`` is below the
 surface, and, with ``gated = true``, 0 where ``wo`` is (the reference with
 ``shadows = true``: "a light counts at P only where n.l > 0"). With
 ``gated = false`` the specular term is the report's as written, not gated by
-``n.l`` (a light behind a sphere lights its rim; README, "Choices"), and the
+``n.l`` (a light behind a sphere lights its rim; docs/equations.md, "Choices"), and the
 Lambert term is ``lambert max(0, cos(wo))``. This BSDF is ours: it contains the
 report's formula, so where it shades a sphere, Mitsuba checks what surrounds it
 (camera, intersection, light sampling, shadow rays), not the formula.

@@ -8,7 +8,7 @@ is no hit, so a z-buffer is an elementwise minimum.
 
 Each quantity has the report's form and, beside it, a stable form
 (``render.numerics = "stable"``) that computes the same quantity free of
-cancellation, overflow and underflow (README, "Numerical stability"), as
+cancellation, overflow and underflow (docs/stability.md), as
 pbrt keeps ``BasicIntersect`` beside its robust form: :func:`hit_report` and
 :func:`hit_stable`, :func:`surface_report` and :func:`surface_stable`.
 """

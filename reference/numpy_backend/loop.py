@@ -38,7 +38,7 @@ TILE_SAMPLES = 128
 def render(scene: Scene, outputs=OUTPUTS, *, footprint_culling: bool = True, progress: bool | None = None
            ) -> RenderResult:
     """Render ``scene`` with NumPy; see :func:`reference.render` for the arguments."""
-    with np.errstate(all="ignore"):  # overflow is the numerics' to handle (README, "Numerical stability")
+    with np.errstate(all="ignore"):  # overflow is the numerics' to handle (docs/stability.md)
         return _render(scene, outputs, footprint_culling, progress)
 
 
