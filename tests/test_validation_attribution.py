@@ -50,6 +50,9 @@ def _diffuse_only_without_specular(rows):
 
 #: Every sentence about who computes what, by its source and opening words, and its check.
 CLAIMS = {
+    ("README", "Mitsuba's camera and ray/sphere intersection serve every check;"):
+        lambda rows: all(owners(rows, c, k) == {attribution.MITSUBA} for c in rows for k in ("sensor", "intersection"))
+        and _figures_use_phong(rows),
     ("docs", "Mitsuba's camera and ray/sphere intersection serve every check."):
         lambda rows: all(owners(rows, c, k) == {attribution.MITSUBA} for c in rows for k in ("sensor", "intersection")),
     ("docs", "Every report figure has a specular term, so every figure is shaded by our BSDF"): _figures_use_phong,
@@ -105,8 +108,9 @@ def sentences(text: str) -> list[str]:
 
 def texts() -> dict[str, str]:
     page = (ROOT / "docs" / "validation.md").read_text(encoding="utf-8")
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
     paper = (ROOT / "paper" / "paper.md").read_text(encoding="utf-8")
-    return {"docs": page, "paper": _section(paper, "# Validation", "# Numerical stability")}
+    return {"README": readme, "docs": page, "paper": _section(paper, "# Validation", "# Numerical stability")}
 
 
 def test_every_sentence_about_who_computes_what_is_a_checked_claim():
