@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 
 from .ops import NUMPY, Ops
-from .vectors import dot, unit_stable
+from .vectors import dot, length_stable, unit_stable
 
 
 def toward_light(direction, position, p, ops: Ops = NUMPY):
@@ -53,5 +53,5 @@ def toward_light_stable(direction, position, p, ops: Ops = NUMPY):
     if position is None:
         return direction, math.inf
     offset = tuple(q - p_i for q, p_i in zip(position, p))
-    distance = ops.hypot(ops.hypot(offset[0], offset[1]), offset[2])
-    return unit_stable(offset, ops=ops), distance
+    distance = length_stable(offset, ops=ops)
+    return unit_stable(offset, ops=ops, length=distance), distance
