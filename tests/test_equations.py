@@ -285,7 +285,7 @@ def test_exact_sums_are_exact(backend):
     e = 2 * (x - 1)
     assert hi + lo == e + (x - 1) ** 2 and hi == np.asarray(e + (x - 1) ** 2, backend.precision)
     p, err = backend.ops.two_product(backend([x]), backend([x]))
-    assert float(backend.numpy(p)[0]) + float(backend.numpy(err)[0]) == x * x or backend.precision == "float32"
+    assert float(backend.numpy(p)[0]) + float(backend.numpy(err)[0]) == x * x
     s, e2 = exact_sum.two_sum(backend([1.0]), backend([backend.eps / 4]))
     assert (float(backend.numpy(s)[0]), float(backend.numpy(e2)[0])) == (1.0, backend.eps / 4)
 
