@@ -104,6 +104,22 @@ def test_stable_hit_of_subnormal_and_huge_spheres(backend):
         assert abs(float(z[0]) / (4 * scale) - 1) <= tolerance, (scale, z)
 
 
+@pytest.mark.parametrize("backend", [b for b in BACKENDS if b[1] == "float64"], indirect=True,
+                         ids=lambda b: "-".join(b))
+def test_stable_hit_decides_a_tiny_spheres_miss_on_normal_numbers(backend):
+    # a unit sphere 2.7e154 away, rays passing 8 and 24 radii from its centre: a miss, exactly (the
+    # discriminant over r^2 is -63 and -575). Scaled to at most 1, r^2 and |centre x d|^2 are subnormal,
+    # which Dr.Jit's vectorised kernels flush to 0 (16 lanes: the vectorised path): a discriminant of 0,
+    # a tangent hit, until quadratic scaled them again. Float32 cannot hold the scene: float64 only.
+    sx = backend(np.tile([2.983336292480082e-154, 8.950008877440247e-154], 8))
+    sy = backend(np.zeros(16))
+    z = backend.numpy(hit.hit_stable(sx, sy, 0.0, 0.0, 2.6815615859885194e+154, 1.0, ops=backend.ops))
+    assert z.tolist() == [math.inf] * 16
+    blocked = shadow.segment_blocked((backend(np.zeros(16)),) * 3, (sx, sy, backend(np.ones(16))), math.inf,
+                                     (0.0, 0.0, 2.6815615859885194e+154), 1.0, ops=backend.ops)
+    assert not backend.numpy(blocked).any()
+
+
 def test_report_hit_overflows_where_the_stable_one_does_not(backend):
     huge = float(np.finfo(backend.precision).max) / 8
     assert backend.numpy(hit.hit_report(*axial(backend), 0.0, 0.0, 5 * huge, huge, ops=backend.ops)).tolist() == [math.inf]
@@ -119,8 +135,8 @@ def test_stable_hit_keeps_the_digits_of_a_near_touch(backend):
 
 
 def test_quadratic_and_offset_golden_values(backend):
-    h, c, quarter = hit.quadratic((0.0, 0.0, 1.0), ((0.0, 0.0), (0.0, 0.0), (5.0, 0.0)), 1.0, ops=NUMPY)
-    assert (float(h[0]), float(c[0]), float(quarter[0])) == (5.0, 24.0, 1.0)
+    h, c, quarter, k = hit.quadratic((0.0, 0.0, 1.0), ((0.0, 0.0), (0.0, 0.0), (5.0, 0.0)), 1.0, ops=NUMPY)
+    assert (float(h[0]), float(c[0]), float(quarter[0]) * 4.0 ** int(k)) == (5.0, 24.0, 1.0)
     offset = hit.offset_stable(*axial(backend), 0.0, 0.0, 5.0, 1.0, ops=backend.ops)
     assert [backend.numpy(o).tolist() for o in offset] == [[0.0], [0.0], [-1.0]]
 

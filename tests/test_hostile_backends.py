@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 pytest.importorskip("drjit", reason="drjit is not installed (pip install '.[drjit]')")
@@ -58,14 +58,23 @@ def test_any_scene_document_renders_alike_on_both_backends(text):
     _agree(text)
 
 
+#: Found by the search below: a unit sphere 2.7e154 away, 8 radii from the nearest ray. Its stable
+#: discriminant's terms were subnormal and the drjit backend, which flushes them to 0, saw a tangent hit.
+TINY_AND_FAR = ('camera = {"specular_exponent" = 0.0, "position" = [0.0, 0.0, 0.0], '
+                '"focal_length" = 4.1899399781070625e+152}\n'
+                'render = {"numerics" = "stable", "precision" = "float64"}\n'
+                'spheres = [{"center" = [0.0, 0.0, 2.6815615859885194e+154], "radius" = 1.0}]\nlights = []\n')
+
+
 @settings(_PROPERTY, max_examples=60, derandomize=True)
 @given(VALID)
+@example(TINY_AND_FAR)
 def test_valid_documents_of_any_range_render_alike_on_both_backends(text):
     _agree(text)
 
 
 @pytest.mark.slow
-@settings(_PROPERTY, max_examples=1000)
+@settings(_PROPERTY, max_examples=1000, derandomize=True)  # the same documents on every run: no flaky verdict
 @given(st.one_of(RAW, VALID))
 def test_any_scene_document_renders_alike_on_both_backends_many_more(text):
     _agree(text)

@@ -88,7 +88,9 @@ def hit_stable(sx, sy, A, B, C, r, ops: Ops = NUMPY):
     Notes
     -----
     The work is done in float64 on lengths scaled by a power of two (exact)
-    to at most 1, so nothing overflows at any scene scale; float32 inputs are
+    to at most 1, so nothing overflows at any scene scale, and the
+    discriminant's terms are scaled again (:func:`quadratic`), so its sign is
+    decided on normal numbers, whatever the sphere's size against its distance; float32 inputs are
     held exactly in float64, and the float32 result is the float64 one rounded
     once. On the stored inputs, ``|z - z*|/z* <= 3 u`` wherever the ray is
     outside the silhouette band (the discriminant's relative error grows as
@@ -110,8 +112,8 @@ def hit_stable(sx, sy, A, B, C, r, ops: Ops = NUMPY):
     A, B, C, r, e = scaled(*(ops.wide(ops.cast(v, sx)) for v in (A, B, C, r)), ops=ops)
     d = (ops.wide(sx), ops.wide(sy), 1.0)
     with ops.quiet():
-        h, c, quarter = quadratic(d, ((A, 0.0), (B, 0.0), (C, 0.0)), r, ops=ops)
-        root = ops.sqrt(ops.maximum(quarter[0], 0))
+        h, c, quarter, k = quadratic(d, ((A, 0.0), (B, 0.0), (C, 0.0)), r, ops=ops)
+        root = ops.ldexp(ops.sqrt(ops.maximum(quarter[0], 0)), k)
         q = h[0] + ops.copysign(root, h[0])
         z = ops.where(h[0] > 0, c[0] / q, q / (d[0] * d[0] + d[1] * d[1] + 1))
         z = ops.where((quarter[0] >= 0) & (z >= 0), ops.ldexp(z, e), math.inf)
@@ -127,25 +129,41 @@ def quadratic(d, centre, r, ops: Ops = NUMPY):
     :func:`reference.equations.exact_sum.dot2`. ``d`` holds three floats or arrays,
     ``centre`` three pairs ``(hi, lo)``; the products of a low part go to the
     correction (they are a roundoff below the result). The discriminant is
-    grouped as ``(r^2 (dy^2 + dz^2) - wx^2) + (r^2 dx^2 - wy^2) - wz^2``: for a
-    camera ray ``(sx, sy, 1)`` on a grid the first two groups depend on one
-    slope each, so only ``wz`` and the last sums run on the whole grid.
+    grouped as ``(r^2 (dy^2 + dz^2) - wx^2) + (r^2 dx^2 - wy^2) - wz^2``.
+
+    The discriminant is returned times ``4^-k`` (exact), with ``k`` the
+    exponent of the largest of ``r``, ``|wx|``, ``|wy|``, ``|wz|``
+    (:func:`reference.equations.exact_sum.scaled`): its terms are then at most
+    1 and its sign is decided on normal numbers. Unscaled, ``r^2`` and ``|w|^2``
+    are both subnormal for a sphere more than ``2^511`` radii away (in the
+    lengths :func:`hit_stable` has scaled to at most 1), and Dr.Jit's
+    vectorised kernels flush subnormal results to 0: a ray passing 8 radii
+    from the centre met a discriminant of exactly 0, a tangent hit.
+
+    Returns
+    -------
+    h, c, quarter : pairs
+    k : int or array
+        The discriminant is ``(quarter[0] + quarter[1]) 4^k``; its root ``ldexp(sqrt(quarter), k)``.
 
     Examples
     --------
     ``d = (0, 0, 1)`` and a unit sphere at ``(0, 0, 5)``: ``h = 5``,
-    ``c = 24``, ``h^2 - a c = 1``.
+    ``c = 24``, ``h^2 - a c = 1`` (``w = 0``; ``k = 1``, the exponent of ``r = 1``).
 
-    >>> [float(pair[0]) for pair in quadratic((0.0, 0.0, 1.0), ((0.0, 0.0), (0.0, 0.0), (5.0, 0.0)), 1.0)]
-    [5.0, 24.0, 1.0]
+    >>> h, c, quarter, k = quadratic((0.0, 0.0, 1.0), ((0.0, 0.0), (0.0, 0.0), (5.0, 0.0)), 1.0)
+    >>> float(h[0]), float(c[0]), float(quarter[0]) * 4.0 ** int(k)
+    (5.0, 24.0, 1.0)
     """
     (cx, cx_lo), (cy, cy_lo), (cz, cz_lo) = centre
     dx, dy, dz = d
     h = dot2((cy, cz, cx), (dy, dz, dx), tail=cx_lo * dx + cy_lo * dy + cz_lo * dz, ops=ops)
     c = dot2((cx, cy, cz, r), (cx, cy, cz, -r), tail=2 * (cx * cx_lo + cy * cy_lo + cz * cz_lo), ops=ops)
-    wx = dot2((cy, cz), (dz, -dy), tail=cy_lo * dz - cz_lo * dy, ops=ops)
-    wy = dot2((cz, cx), (dx, -dz), tail=cz_lo * dx - cx_lo * dz, ops=ops)
-    wz = dot2((cx, cy), (dy, -dx), tail=cx_lo * dy - cy_lo * dx, ops=ops)
+    w = (dot2((cy, cz), (dz, -dy), tail=cy_lo * dz - cz_lo * dy, ops=ops),
+         dot2((cz, cx), (dx, -dz), tail=cz_lo * dx - cx_lo * dz, ops=ops),
+         dot2((cx, cy), (dy, -dx), tail=cx_lo * dy - cy_lo * dx, ops=ops))
+    r, *w_hi, k = scaled(r, *(hi for hi, _ in w), ops=ops)
+    (wx, wy, wz) = ((hi, ops.ldexp(lo, -k)) for hi, (_, lo) in zip(w_hi, w))
     r2, xx, yy, zz = (ops.two_product(v, v) for v in (r, dx, dy, dz))
     across_x = dot2((r2[0], r2[0], wx[0]), (yy[0], zz[0], -wx[0]),
                     tail=r2[1] * (yy[0] + zz[0]) + r2[0] * (yy[1] + zz[1]) - 2 * wx[0] * wx[1], ops=ops)
@@ -153,7 +171,7 @@ def quadratic(d, centre, r, ops: Ops = NUMPY):
                     tail=r2[1] * xx[0] + r2[0] * xx[1] - 2 * wy[0] * wy[1], ops=ops)
     quarter = dot2((across_x[0], across_y[0], wz[0]), (1.0, 1.0, -wz[0]),
                    tail=across_x[1] + across_y[1] - 2 * wz[0] * wz[1], ops=ops)
-    return h, c, quarter
+    return h, c, quarter, k
 
 
 def offset_stable(sx, sy, A, B, C, r, ops: Ops = NUMPY):
@@ -177,10 +195,10 @@ def offset_stable(sx, sy, A, B, C, r, ops: Ops = NUMPY):
     A, B, C, r, e = scaled(*(ops.wide(ops.cast(v, sx)) for v in (A, B, C, r)), ops=ops)
     d = (ops.wide(sx), ops.wide(sy), 1.0)
     with ops.quiet():
-        h, _, quarter = quadratic(d, ((A, 0.0), (B, 0.0), (C, 0.0)), r, ops=ops)
+        h, _, quarter, k = quadratic(d, ((A, 0.0), (B, 0.0), (C, 0.0)), r, ops=ops)
         a = dot2(d, d, ops=ops)
         t0_hi, t0_lo = divide(h, a, ops=ops)
-        along = ops.sqrt(ops.maximum(quarter[0], 0)) / a[0]
+        along = ops.ldexp(ops.sqrt(ops.maximum(quarter[0], 0)), k) / a[0]
         offset = [-(dot2([centre, t0_hi], [1.0, -d_i], tail=-t0_lo * d_i, ops=ops)[0] + along * d_i)
                   for centre, d_i in zip((A, B, C), d)]
         return tuple(ops.narrow(ops.ldexp(o, e), sx) for o in offset)

@@ -62,7 +62,7 @@ def segment_blocked(origin, direction, t_max, center, r, ops: Ops = NUMPY):
         g = [two_sum(centre[i], -origin[i]) for i in range(3)]
         *_, r, e = scaled(*(g_hi for g_hi, _ in g), r, ops=ops)
         g = [(ops.ldexp(g_hi, -e), ops.ldexp(g_lo, -e)) for g_hi, g_lo in g]
-        h, c, quarter = quadratic(direction, g, r, ops=ops)
+        h, c, quarter, k = quadratic(direction, g, r, ops=ops)
         inside = c[0] < r * r * inside_factor
-        first = ops.ldexp(c[0] / (h[0] + ops.sqrt(ops.maximum(quarter[0], 0))), e)
+        first = ops.ldexp(c[0] / (h[0] + ops.ldexp(ops.sqrt(ops.maximum(quarter[0], 0)), k)), e)
         return inside | ((h[0] > 0) & (quarter[0] >= 0) & (first < ops.wide(t_max)))
