@@ -64,20 +64,17 @@ def _tangent_range(u, w, r, f):
     return np.where(outside, x_lo, -math.inf)[()], np.where(outside, x_hi, math.inf)[()]  # scalars for scalars
 
 
-def sample_boxes(scene: CameraSpaceScene, samples: int, culling: bool) -> np.ndarray:
+def sample_boxes(camera, spheres: SphereArrays, samples: int, culling: bool) -> np.ndarray:
     """Per sphere, the half-open sample-index box ``(k0, k1, l0, l1)`` its footprint covers, shape ``(count, 4)``.
 
-    ``culling = False`` gives every sphere the whole image.
+    ``camera`` is the camera-space scene's, ``spheres`` its spheres; ``culling = False`` gives every sphere
+    the whole image.
     """
-    camera = scene.camera
     n, m = camera.resolution
     rows, cols = n * samples, m * samples
-    count = len(scene.spheres)
     if not culling:
-        return np.tile(np.array([0, rows, 0, cols], np.int64), (count, 1))
-    centre = np.array([sphere.center for sphere in scene.spheres], np.float64).reshape(-1, 3)
-    radius = np.array([sphere.radius for sphere in scene.spheres], np.float64)
-    x_lo, x_hi, y_lo, y_hi = footprint(*centre.T, radius, camera.focal_length)
+        return np.tile(np.array([0, rows, 0, cols], np.int64), (spheres.count, 1))
+    x_lo, x_hi, y_lo, y_hi = footprint(*spheres.center64.T, spheres.radius64, camera.focal_length)
     return np.stack([*index_range(x_lo, x_hi, camera.field_of_view, rows),
                      *index_range(y_lo, y_hi, camera.field_of_view * m / n, cols)], axis=-1).reshape(-1, 4)
 

@@ -14,6 +14,7 @@ a :class:`CameraSpaceScene` (:func:`reference.camera.move_universe`).
 from __future__ import annotations
 
 from dataclasses import dataclass, field, fields, is_dataclass, MISSING
+from itertools import repeat
 
 import numpy as np
 
@@ -234,9 +235,9 @@ class Scene:
             if not isinstance(items, (list, tuple)):
                 raise SceneError(self.source, name, f"must be a list of {kind.__name__}, got {shown(items)}")
             items = tuple(items)
-            for i, item in enumerate(items):
-                if not isinstance(item, kind):
-                    raise SceneError(self.source, f"{name}[{i}]", f"must be a {kind.__name__}, got {shown(item)}")
+            if not all(map(isinstance, items, repeat(kind))):  # one C loop; the index only for the message
+                i, item = next((i, item) for i, item in enumerate(items) if not isinstance(item, kind))
+                raise SceneError(self.source, f"{name}[{i}]", f"must be a {kind.__name__}, got {shown(item)}")
             _store(self, name, items)
         n, m = self.camera.resolution
         samples = self.render.samples

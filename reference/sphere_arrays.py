@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from itertools import chain
+from operator import attrgetter
+
 import numpy as np
 
 from .scene import CameraSpaceScene
@@ -21,16 +24,20 @@ class SphereArrays:
             raise TypeError("SphereArrays needs a camera-space scene (reference.camera.move_universe)")
         spheres = scene.spheres
         self.count = len(spheres)
-        self.center = np.array([s.center for s in spheres], dtype=dtype).reshape(-1, 3)
-        self.radius = np.array([s.radius for s in spheres], dtype=dtype)
-        self.ambient = np.array([s.ambient for s in spheres], dtype=dtype).reshape(-1, 3)
-        self.lambert = np.array([s.lambert for s in spheres], dtype=dtype).reshape(-1, 3)
-        self.specular = np.array([s.specular for s in spheres], dtype=dtype).reshape(-1, 3)
+        # every number of every sphere in one pass (a Python loop over 100,000 spheres per field cost a tenth
+        # of a second each), in float64 as the scene holds them; rounded to ``dtype`` once, below
+        table = np.fromiter(chain.from_iterable((*s.center, s.radius, *s.ambient, *s.lambert, *s.specular)
+                                                for s in spheres), np.float64, 13 * self.count).reshape(-1, 13)
+        #: The centres and radii in float64, whatever ``dtype``: the culling bounds are computed in float64.
+        self.center64, self.radius64 = table[:, 0:3], table[:, 3]
+        self.center, self.radius = self.center64.astype(dtype), self.radius64.astype(dtype)
+        self.ambient, self.lambert, self.specular = (table[:, i:i + 3].astype(dtype) for i in (4, 7, 10))
         self.albedo = [s.albedo for s in spheres]
-        self.patterned = not all(a.uniform for s in spheres for a in s.albedo)
+        self.patterned = not all(map(attrgetter("uniform"), chain.from_iterable(self.albedo)))
         # a uniform entry is a float (its peak): read as one array, without a call per entry, where all are
-        entries = self.albedo if not self.patterned else [[a.peak if a.uniform else 0 for a in e] for e in self.albedo]
-        self.uniform_albedo = np.array(entries, dtype=dtype).reshape(-1, 3)
+        entries = (chain.from_iterable(self.albedo) if not self.patterned
+                   else (a.peak if a.uniform else 0 for e in self.albedo for a in e))
+        self.uniform_albedo = np.fromiter(entries, np.float64, 3 * self.count).astype(dtype).reshape(-1, 3)
 
     @staticmethod
     def gather(columns: np.ndarray, which: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -4,8 +4,8 @@ The report's loop, "we simply iterate through every object in our universe",
 is a symbolic ``dr.while_loop`` over arrays of spheres: the kernel's size does
 not grow with their number. Each ray visits only the spheres whose footprint
 box (:func:`reference.culling.sample_boxes`, the boxes of the NumPy backend)
-holds its sample: the boxes are binned into tiles of
-:data:`~reference.drjit_backend.scene_arrays.TILE` samples a side, a ray loops
+holds its sample: the boxes are binned into square tiles
+(:func:`~reference.drjit_backend.scene_arrays.tile_size` samples a side), a ray loops
 over its tile's list, stepping past the spheres whose box does not hold it by
 compares alone, and runs the hit formula only inside a box. Shadow segments
 toward a directional light visit only the spheres whose disc, seen along the
@@ -35,7 +35,7 @@ from ..numerics import numerics_for
 from ..scene import CameraSpaceScene
 from .device import Types
 from .ops import DRJIT
-from .scene_arrays import TILE, Grid, LightTable, Spheres, light_table, light_values, tile_grid
+from .scene_arrays import Grid, LightTable, Spheres, light_table, light_values, tile_grid
 
 #: Up to this many spheres the kernel's nearest hit tests every sphere, unrolled (no culling lists, no symbolic
 #: loop: on few spheres their bookkeeping costs more than the tests it saves), and reads the hit sphere's values
@@ -95,7 +95,7 @@ def trace(scene: CameraSpaceScene, T: Types, samples: int, params=None):
     if spheres.count <= UNROLLED_SPHERES:
         z, ids = _nearest_unrolled(T, formulas, sx, sy, centre, radius, spheres.count)
     else:
-        z, ids = _nearest_culled(T, formulas, scene, s, k, col, sx, sy, centre, radius)
+        z, ids = _nearest_culled(T, formulas, scene, spheres.arrays, s, k, col, sx, sy, centre, radius)
     hit = ids != 0xFFFFFFFF
     which = dr.select(hit, ids, 0)
     pick = _per_sphere(T, which, spheres.count)
@@ -124,9 +124,9 @@ def trace(scene: CameraSpaceScene, T: Types, samples: int, params=None):
             return tuple(formulas.saturate(c) for c in shading.add_light(total, rgb, lambert, specular, lam, spec, lit))
 
         if params is None and len(scene.lights) >= LIGHT_LOOP:
-            total = _light_loop(T, tuple(total), p, light_table(scene, T, dtype), add, formulas.toward_light)
+            total = _light_loop(T, tuple(total), p, light_table(scene, spheres.arrays, T, dtype), add, formulas.toward_light)
         else:
-            for light in light_values(scene, T, dtype, grads):
+            for light in light_values(scene, spheres.arrays, T, dtype, grads):
                 w_light, distance = formulas.toward_light(light.direction, light.position, p)
                 total = add(total, light.rgb, w_light, distance, light.grid)
     radiance = tuple(dr.select(hit, c, 0) for c in shading.shaded(_albedo(normal, which, spheres, pick), total))
@@ -134,13 +134,13 @@ def trace(scene: CameraSpaceScene, T: Types, samples: int, params=None):
     return radiance, z, dr.select(hit, T.UInt(ids), 0xFFFFFFFF), normal
 
 
-def _nearest_culled(T, formulas, scene, s, k, col, sx, sy, centre, radius):
+def _nearest_culled(T, formulas, scene, arrays, s, k, col, sx, sy, centre, radius):
     """The nearest hit by the culling lists: a symbolic loop over the sample's tile's spheres, each tested
     only inside its footprint box. ``(z, ids)``, ``inf`` and ``0xFFFFFFFF`` where nothing is hit."""
     # "we simply iterate through every object in our universe ... render only point with the closest
     # non-negative Z"
-    start, listed, tiles, (k0, k1, l0, l1) = tile_grid(scene, s, T)
-    tile = (k // TILE) * tiles + col // TILE
+    start, listed, tiles, side, (k0, k1, l0, l1) = tile_grid(scene, arrays, s, T)
+    tile = (k // side) * tiles + col // side
     first, end = dr.gather(T.UInt, start, tile), dr.gather(T.UInt, start, tile + 1)
 
     def inside(slot):  # whether the listed sphere's footprint box holds the sample

@@ -13,8 +13,8 @@ from ..scene import CameraSpaceScene
 from ..sphere_arrays import SphereArrays
 from .device import Types
 
-#: Samples along one side of a culling tile.
-TILE = 16
+#: Samples along one side of a culling tile: a power of two from ``TILE[0]`` to ``TILE[1]`` (:func:`tile_size`).
+TILE = (4, 16)
 #: Cells along one side of a directional light's shadow grid, at most (the grid has about ``2 sqrt(count)`` a
 #: side, so a cell holds a few discs at any sphere count up to about 260,000: at 64, 100,000 spheres put about
 #: 25 candidates in a cell and the shadow loops took twice as long).
@@ -69,39 +69,54 @@ def _csr_arrays(lo_u, hi_u, lo_v, hi_v, cells: int) -> tuple:
     counts = np.where((rows > 0) & (cols > 0), rows * cols, 0)
     items = np.repeat(np.arange(counts.size), counts)  # item by item, each its cells row by row
     within = np.arange(items.size) - np.repeat(np.cumsum(counts) - counts, counts)
-    cols_of = np.maximum(cols[items], 1)
-    cell_ids = (lo_u[items] + within // cols_of) * cells + lo_v[items] + within % cols_of
+    row, col = np.divmod(within, np.maximum(cols[items], 1))
+    cell_ids = (lo_u[items] + row) * cells + lo_v[items] + col
+    inside = (cell_ids >= 0) & (cell_ids < cells * cells)  # a box of NaN bounds (a NaN scene built in code): none
+    items, cell_ids = items[inside], cell_ids[inside]
     order = np.argsort(cell_ids, kind="stable")  # items stay in listed order within a cell
-    start = np.searchsorted(cell_ids[order], np.arange(cells * cells + 1))
-    return start, np.append(items[order], 0)
+    start = np.zeros(cells * cells + 1, np.int64)
+    np.cumsum(np.bincount(cell_ids, minlength=cells * cells), out=start[1:])
+    index = np.zeros(items.size + 1, np.int64)
+    index[:-1] = items[order]
+    return start, index
 
 
-def tile_grid(scene: CameraSpaceScene, samples: int, T: Types) -> tuple:
-    """The footprint boxes binned into tiles of :data:`TILE` samples: ``(start, index, tiles_y, boxes)``."""
+def tile_size(count: int, rows: int, cols: int) -> int:
+    """The side of a culling tile, in samples, for ``count`` spheres on ``rows x cols`` samples.
+
+    The power of two within :data:`TILE` nearest to ``sqrt(rows cols / count)``: about one sphere's
+    share of the image per tile, so a tile lists a few footprint boxes whatever the count (at a
+    fixed side of 16, 100,000 spheres on 1024^2 put about 30 boxes in each tile). A function of the
+    counts alone, so the kernel is the same whatever the geometry.
+
+    >>> [tile_size(count, 1024, 1024) for count in (1_000, 20_000, 100_000)]
+    [16, 8, 4]
+    """
+    share = math.sqrt(rows * cols / max(count, 1))
+    return int(min(TILE[1], max(TILE[0], 2 ** round(math.log2(share)))))
+
+
+def tile_grid(scene: CameraSpaceScene, spheres: SphereArrays, samples: int, T: Types) -> tuple:
+    """The footprint boxes of ``scene``'s ``spheres`` binned into square tiles of :func:`tile_size`
+    samples: ``(start, index, tiles_y, side, boxes)``."""
     n, m = scene.camera.resolution
     rows, cols = n * samples, m * samples
-    tiles = max(-(-rows // TILE), -(-cols // TILE))
-    boxes = sample_boxes(scene, samples, True)
+    side = tile_size(spheres.count, rows, cols)
+    tiles = max(-(-rows // side), -(-cols // side))
+    boxes = sample_boxes(scene.camera, spheres, samples, True)
     k0, k1, l0, l1 = boxes.T if boxes.size else (np.zeros(0, np.int64),) * 4
     empty = (k0 >= k1) | (l0 >= l1)
-    start, index = _csr(np.where(empty, 1, k0 // TILE), np.where(empty, 0, (k1 - 1) // TILE),
-                        l0 // TILE, (l1 - 1) // TILE, tiles, T)
+    start, index = _csr(np.where(empty, 1, k0 // side), np.where(empty, 0, (k1 - 1) // side),
+                        l0 // side, (l1 - 1) // side, tiles, T)
     box_arrays = tuple(T.UInt(np.append(b, 0).astype(np.uint32)) for b in (k0, k1, l0, l1))
-    return start, index, tiles, box_arrays
+    return start, index, tiles, side, box_arrays
 
 
-def sphere_geometry(scene: CameraSpaceScene) -> tuple[np.ndarray, np.ndarray]:
-    """The camera-space centres ``(count, 3)`` and radii ``(count,)`` in float64, read once per render for the
-    grids of every light (reading them from the scene's spheres is a Python loop)."""
-    return (np.array([s.center for s in scene.spheres], np.float64).reshape(-1, 3),
-            np.array([s.radius for s in scene.spheres], np.float64))
-
-
-def _grid_arrays(scene: CameraSpaceScene, light, geometry=None) -> dict:
+def _grid_arrays(spheres: SphereArrays, light) -> dict:
     """:func:`shadow_grid`'s lists and frame as NumPy values (``axes``/``discs`` ``None`` for one cell of every
-    sphere); ``geometry``: :func:`sphere_geometry` of ``scene``, if already read."""
-    count = len(scene.spheres)
-    centre, radius = geometry if geometry is not None else sphere_geometry(scene)
+    sphere)."""
+    count = spheres.count
+    centre, radius = spheres.center64, spheres.radius64
     zeros = np.zeros(count, np.int64)
     if light.direction is None or count == 0 or not np.isfinite(centre).all():
         return {"csr": _csr_arrays(zeros, zeros, zeros, zeros, 1), "u0": 0.0, "v0": 0.0, "inverse": 0.0, "cells": 1,
@@ -126,7 +141,7 @@ def _opaque(T: Types, dtype, value):
     return dr.opaque(T.Float, dtype.type(max(min(value, np.finfo(dtype).max), -np.finfo(dtype).max)))
 
 
-def shadow_grid(scene: CameraSpaceScene, light, T: Types, geometry=None) -> Grid:
+def shadow_grid(scene: CameraSpaceScene, spheres: SphereArrays, light, T: Types) -> Grid:
     """The spheres that can block a segment toward ``light``, binned by where the segment starts.
 
     Directional: a segment from ``P`` along ``w`` can only meet a sphere whose
@@ -136,7 +151,7 @@ def shadow_grid(scene: CameraSpaceScene, light, T: Types, geometry=None) -> Grid
     every sphere.
     """
     dtype = np.dtype(scene.render.precision)
-    arrays = _grid_arrays(scene, light, geometry)
+    arrays = _grid_arrays(spheres, light)
     start, index = (T.UInt(a.astype(np.uint32)) for a in arrays["csr"])
     if arrays["axes"] is None:
         return Grid(start, index, 0.0, 0.0, 0.0, 1)
@@ -171,12 +186,11 @@ class LightTable:
     grid: Grid
 
 
-def light_table(scene: CameraSpaceScene, T: Types, dtype) -> LightTable:
-    """:class:`LightTable` of ``scene``'s lights (its values, not differentiable)."""
+def light_table(scene: CameraSpaceScene, sphere_arrays: SphereArrays, T: Types, dtype) -> LightTable:
+    """:class:`LightTable` of ``scene``'s lights (its values, not differentiable); ``sphere_arrays`` its spheres."""
     lights = scene.lights
-    spheres = len(scene.spheres)
-    geometry = sphere_geometry(scene)
-    grids = [_grid_arrays(scene, light, geometry) for light in lights]
+    spheres = sphere_arrays.count
+    grids = [_grid_arrays(sphere_arrays, light) for light in lights]
     cells = np.array([g["cells"] ** 2 for g in grids], np.int64)
     base = np.cumsum(cells) - cells
     index_offset = np.cumsum([g["csr"][1].size - 1 for g in grids]) - np.array([g["csr"][1].size - 1 for g in grids])
@@ -212,6 +226,8 @@ class Spheres:
 
     def __init__(self, scene: CameraSpaceScene, T: Types, dtype):
         arrays = SphereArrays(scene, dtype)
+        #: The :class:`~reference.sphere_arrays.SphereArrays` the columns are made of (for the culling grids).
+        self.arrays = arrays
 
         def column(values):
             return T.Float(np.append(np.asarray(values, dtype), 0).astype(dtype))
@@ -225,7 +241,8 @@ class Spheres:
         self.use_lambert = bool(arrays.lambert.any())
         self.use_specular = bool(arrays.specular.any())
         self.uniform_albedo = [column(arrays.uniform_albedo[:, c]) for c in range(3)]
-        self.pattern = [self._bands([entries[c] for entries in arrays.albedo], T, column) for c in range(3)]
+        self.pattern = ([self._bands([entries[c] for entries in arrays.albedo], T, column) for c in range(3)]
+                        if arrays.patterned else [None] * 3)
 
     @staticmethod
     def _bands(entries, T: Types, column) -> dict | None:
@@ -240,14 +257,14 @@ class Spheres:
                 **{key: column([b[i] for b in bands]) for i, key in ((1, "count"), (2, "low"), (3, "high"))}}
 
 
-def light_values(scene: CameraSpaceScene, T: Types, dtype, grads: dict) -> list[LightValues]:
-    """The camera-space lights as Dr.Jit values (opaque: one kernel whatever their values)."""
+def light_values(scene: CameraSpaceScene, spheres: SphereArrays, T: Types, dtype, grads: dict) -> list[LightValues]:
+    """The camera-space lights as Dr.Jit values (opaque: one kernel whatever their values), with the shadow
+    grids of ``scene``'s ``spheres``."""
 
     def opaque(values):
         return tuple(dr.opaque(T.Float, dtype.type(v)) for v in values)
 
     lights = []
-    geometry = sphere_geometry(scene) if scene.lights else None
     for index, light in enumerate(scene.lights):
         rgb = grads.get(f"lights[{index}].rgb", opaque(np.asarray(light.rgb, dtype)))
         direction = position = None
@@ -255,5 +272,5 @@ def light_values(scene: CameraSpaceScene, T: Types, dtype, grads: dict) -> list[
             direction = grads.get(f"lights[{index}].direction", opaque(light.direction))
         else:
             position = grads.get(f"lights[{index}].position", opaque(light.position))
-        lights.append(LightValues(rgb, direction, position, shadow_grid(scene, light, T, geometry)))
+        lights.append(LightValues(rgb, direction, position, shadow_grid(scene, spheres, light, T)))
     return lights

@@ -54,9 +54,9 @@ def _render(scene: Scene, outputs, footprint_culling: bool, progress: bool | Non
     want_geometry = bool({"z", "sphere", "normal"} & set(outputs))
 
     sample_rays = camera_rays.ray_slopes(camera, s, dtype)
-    boxes = sample_boxes(scene, s, footprint_culling)
+    boxes = sample_boxes(camera, spheres, s, footprint_culling)
     centre_rays = camera_rays.ray_slopes(camera, 1, dtype) if s > 1 else sample_rays
-    centre_boxes = sample_boxes(scene, 1, footprint_culling) if s > 1 else boxes
+    centre_boxes = sample_boxes(camera, spheres, 1, footprint_culling) if s > 1 else boxes
 
     image = np.zeros((n, m, 3), dtype) if want_image else None
     z_out = np.full((n, m), np.inf, dtype) if want_geometry else None
