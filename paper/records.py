@@ -56,7 +56,7 @@ TARGET_FIELDS = bench.TARGET.pick("name", "value", "target", "status")
 #: Fields the paper also shows written as text (a hand-made target such as ">= 2x"), besides their kind.
 _ALSO_TEXT = {"target", "value"}
 #: Fields the paper shows where a command writes them, and their kinds.
-_OPTIONAL = (*bench.TARGET.pick("comparison"), *stability.CASE.pick("max_z_error_over_bound"))
+_OPTIONAL = (*bench.TARGET.pick("comparison", "note"), *stability.CASE.pick("max_z_error_over_bound"))
 
 class DataError(SceneError):
     """A missing or malformed field in a command's JSON output.

@@ -294,7 +294,8 @@ def bench_paragraph(bench: dict, purposes: dict[str, str] | None = None) -> str:
     short = [t for t in targets if t not in met]
     text += f"The benchmark met {number_text(len(met))} of its {_count(len(targets), 'target')}"
     text += "." if not short else "; short: " + "; ".join(
-        f"{t['name']} ({number_text(t['value'])}, required {required_text(t)})" for t in short) + "."
+        f"{t['name']} ({number_text(t['value'])}, required {required_text(t)}"
+        + (f": {t['note']})" if t.get("note") else ")") for t in short) + "."
     after = bench.get("load_average_after")
     return (text + f" Measured on {machine_text(bench['machine'])}"
             + (f"; load average {number_text(after)} when the throughput rounds ended" if after is not None else "")

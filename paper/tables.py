@@ -323,9 +323,11 @@ def throughput_table(bench: dict) -> str:
 
 def targets_table(bench: dict) -> str:
     """The benchmark's targets: measured value, required value and pass/short."""
-    body = [(_name(t["name"]), t["value"], required_text(t), t["status"]) for t in bench["targets"]]
-    return markdown_table(("Target", "Measured", "Required", "Status"), body,
-                          "Performance targets, as the benchmark reports them.")
+    body = [(_name(t["name"]), t["value"], required_text(t), t["status"], t.get("note") or "")
+            for t in bench["targets"]]
+    return markdown_table(("Target", "Measured", "Required", "Status", "Note"), body,
+                          "Performance targets, as the benchmark reports them, each with what bounds or explains "
+                          "its value in the same run.")
 
 
 def required_text(target: dict) -> str:

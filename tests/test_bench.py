@@ -117,6 +117,7 @@ def test_targets_pass_and_fall_short_by_their_rule():
 
     def point(count, variant, seconds, over=None, device="drjit llvm"):
         return {"spheres": count, "lights": count, "variant": variant, "device": device, "seconds": seconds,
+                "kernel_seconds": seconds / 2 if count < 100_000 else seconds / 6,
                 "speedup_over_mitsuba_direct": over, "peak_memory_bytes": seconds}
 
     numpy_spheres = [{"spheres": 10, "seconds": 1.0}, {"spheres": 1000, "seconds": 3.5}]
@@ -124,8 +125,16 @@ def test_targets_pass_and_fall_short_by_their_rule():
                point(100_000, "drjit float32", 0.01, device="drjit cuda"), point(20_000, "drjit float32", 0.5, 12.0)]
     lights = [point(2000, "numpy float64", 1.0, device="numpy"), point(2000, "drjit float64", 12.0),
               point(1, "drjit float64", 11.5)]
-    verdicts = {t["name"]: (t["value"], t["status"]) for t in bench.targets(throughput, resolution, spheres, lights,
-                                                                                     numpy_spheres)}
+    found = bench.targets(throughput, resolution, spheres, lights, numpy_spheres)
+    verdicts = {t["name"]: (t["value"], t["status"]) for t in found}
+    notes = {t["name"]: t["note"] for t in found}
+    # beside a drjit target, the limit row's ratio in the same rounds: all_lights over fused 4, 2, 8 (median 4)
+    assert notes["fig1_1024_drjit_float64_over_llvm_ad_rgb_all_lights"] == (
+        "the limit row reaches 4; the drjit backend takes 2 times its time")
+    assert notes["many_spheres_1024_drjit_float32_over_llvm_ad_rgb_all_lights"] == ""  # no limit row there
+    # beside the sphere-count ratio, the kernels' own: 0.15 s over 0.05 s; the host's 0.9 - 0.15 s
+    assert notes["drjit_float32_time_100000_spheres_over_1000"].startswith(
+        "the kernels' execution grows 3 times (0.05 s to 0.15 s); of the 0.9 s at 100,000 spheres, 0.75 s is host")
     expected = {
         "fig1_1024_equal_work_float64_over_llvm_ad_rgb_all_lights": (0.4, "short"),  # median of 0.4, 0.2, 1
         "fig1_1024_equal_work_float32_over_llvm_ad_rgb_all_lights": (0.8, "pass"),  # of 0.8, 0.4, 2
@@ -167,7 +176,8 @@ def test_series_caps_leave_out_the_costly_points():
 
 def test_series_points_take_mitsubas_ratio_round_by_round(monkeypatch):
     """Scripted seconds: ours 1, 2, 1 s; Mitsuba direct 2, 2, 4 s: ratios 2, 1, 4 (median 2)."""
-    script = iter([(9.0, 0.5, 0, None), (9.0, 0.0, 0, None)] + [(s, 0.0, 0, None) for s in (1.0, 2.0, 2.0, 2.0, 1.0, 4.0)])
+    script = iter([(9.0, 0.5, 0, 0.0, None), (9.0, 0.0, 0, 0.0, None)]
+                  + [(s, 0.0, 0, s / 4, None) for s in (1.0, 2.0, 2.0, 2.0, 1.0, 4.0)])
     monkeypatch.setattr(bench, "_once", lambda call, clock: next(script))
     rows = [bench.Renderer("reference", "numpy float64", "report", True, lambda scene: (None, None), None),
             bench.Renderer("mitsuba", "llvm_ad_rgb", "direct", False, lambda scene: (None, None), None,
@@ -175,6 +185,7 @@ def test_series_points_take_mitsubas_ratio_round_by_round(monkeypatch):
     ours, theirs = bench.series_points(None, rows, rounds=3)
     assert ours["speedup_over_mitsuba_direct"] == 2.0 and ours["speedup_over_mitsuba_direct_spread"] == [1.0, 4.0]
     assert (ours["seconds"], ours["seconds_spread"], ours["compile_seconds"]) == (1.0, [1.0, 2.0], 0.5)
+    assert (ours["kernel_seconds"], theirs["kernel_seconds"]) == (0.25, 0.5)  # the kernels' medians of the rounds
     assert theirs["speedup_over_mitsuba_direct"] == 1.0 and theirs["device"] == "llvm"
 
 
@@ -207,7 +218,7 @@ def test_interleaved_rounds_call_each_renderer_in_turn():
 
 def test_throughput_ratios_are_taken_round_by_round(monkeypatch):
     """Scripted seconds: the reference 1, 2, 1 s; the other row 2, 2, 4 s: speed-ups 2, 1, 4 (median 2)."""
-    script = iter([(s, c, 0, None) for s, c in
+    script = iter([(s, c, 0, 0.0, None) for s, c in
                    [(9.0, 0.0), (9.0, 0.5), (1.0, 0.0), (2.0, 0.0), (2.0, 0.0), (2.0, 0.0), (1.0, 0.0), (4.0, 0.0)]])
     monkeypatch.setattr(bench, "_once", lambda call, variant: next(script))
     count = bench.RayCount(100, 50, 0, "test")
@@ -222,8 +233,8 @@ def test_throughput_ratios_are_taken_round_by_round(monkeypatch):
 def test_throughput_compares_each_image_with_mitsubas_and_the_numpy_backends(monkeypatch):
     """Scripted images: NumPy 0, drjit 0.25, Mitsuba all_lights 1; drjit is to Mitsuba 0.75 and to NumPy 0.25 away,
     and Mitsuba's seconds over each row's (4, 2, 1 s over 1, 2, 4 s) is the speed-up over Mitsuba."""
-    script = iter([(1.0, 0.0, 0, "numpy"), (1.0, 0.2, 3, "drjit"), (1.0, 0.1, 1, "mitsuba")]
-                  + [(s, 0.0, 0, None) for s in (1.0, 2.0, 4.0) * 3])
+    script = iter([(1.0, 0.0, 0, 0.0, "numpy"), (1.0, 0.2, 3, 0.0, "drjit"), (1.0, 0.1, 1, 0.0, "mitsuba")]
+                  + [(s, 0.0, 0, 0.0, None) for s in (1.0, 2.0, 4.0) * 3])
     monkeypatch.setattr(bench, "_once", lambda call, clock: next(script))
     images = {"numpy": np.zeros((2, 2, 3)), "drjit": np.full((2, 2, 3), 0.25), "mitsuba": np.ones((2, 2, 3))}
     count = bench.RayCount(100, 0, 0, "test")
@@ -238,7 +249,7 @@ def test_throughput_compares_each_image_with_mitsubas_and_the_numpy_backends(mon
     assert ours["max_abs_difference_to_mitsuba"] == 1.0 and mitsuba["max_abs_difference_to_mitsuba"] is None
     assert (ours["speedup_over_mitsuba"], drjit["speedup_over_mitsuba"], mitsuba["speedup_over_mitsuba"]) == (4.0, 2.0, 1.0)
     assert drjit["device"] == "drjit llvm" and drjit["compile_seconds"] == 0.2 and drjit["compile_cache_hits"] == 3
-    script = iter([(1.0, 0.0, 0, "numpy"), (1.0, 0.1, 1, "mitsuba")] + [(1.0, 0.0, 0, None)] * 2)
+    script = iter([(1.0, 0.0, 0, 0.0, "numpy"), (1.0, 0.1, 1, 0.0, "mitsuba")] + [(1.0, 0.0, 0, 0.0, None)] * 2)
     assert [r["variant"] for r in bench.throughput(None, ("llvm_ad_rgb",), rows, rounds=1)] == ["numpy float64",
                                                                                               "llvm_ad_rgb"]
 

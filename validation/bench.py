@@ -132,6 +132,9 @@ _SERIES_POINT = (
     Field("device", TEXT, "where it ran, as in THROUGHPUT"),
     Field("seconds", NUMBER, "median seconds of the interleaved rounds"),
     Field("seconds_spread", LIST, "[min, max] seconds over the rounds"),
+    Field("kernel_seconds", NUMBER, "median over the rounds of the Dr.Jit kernels' execution seconds (Dr.Jit's "
+                                    "kernel history; 0 for the NumPy backend): the rest of seconds is host work, "
+                                    "reading the scene and building its arrays and culling grids"),
     Field("first_call_seconds", NUMBER, "seconds of the warm-up call"),
     Field("compile_seconds", NUMBER, "JIT compile seconds of the warm-up call (0 for the NumPy backend)"),
     Field("speedup_over_mitsuba_direct", NUMBER, "Mitsuba direct's seconds over this row's in the same round, "
@@ -221,6 +224,7 @@ TARGET = Schema("one target row of raycast bench --json", (
     Field("target", NUMBER, "the required value"),
     Field("comparison", TEXT, ">= or <=: how value must compare with target"),
     Field("status", TEXT, "pass or short"),
+    Field("note", TEXT, "what bounds or explains the value, computed from the same run (empty: nothing to add)"),
 ))
 
 _HIGH_WATER = """
@@ -518,27 +522,34 @@ RENDERERS = (
 )
 
 
-def _once(call, clock) -> tuple[float, float, int, object]:
+def _once(call, clock) -> tuple[float, float, int, float, object]:
     """``call()`` timed by ``clock`` (:class:`Renderer`): its seconds, JIT compile seconds, kernels found in
-    Dr.Jit's kernel cache, and its result. A Mitsuba variant is set first, untimed; Dr.Jit's clocks stop
-    after ``dr.sync_thread()`` (:func:`timed`)."""
+    Dr.Jit's kernel cache, the kernels' execution seconds, and its result. A Mitsuba variant is set first,
+    untimed; Dr.Jit's clocks stop after ``dr.sync_thread()`` (:func:`timed`)."""
     if clock is None:
         start = time.perf_counter()
         result = call()
-        return time.perf_counter() - start, 0.0, 0, result
+        return time.perf_counter() - start, 0.0, 0, 0.0, result
     if clock != DRJIT:
         use_variant(clock)
     result, timing = timed(clock, call)
-    return timing.wall, timing.compile, timing.cache_hits, result
+    return timing.wall, timing.compile, timing.cache_hits, timing.execution, result
+
+
+def interleaved_runs(calls: list, rounds: int) -> list[list[tuple[float, float]]]:
+    """``rounds`` rounds calling each ``(call, clock)`` once in turn (A B A B ...): per call, its seconds
+    and its Dr.Jit kernels' execution seconds (0 for NumPy), round by round."""
+    runs = [[] for _ in calls]
+    for _ in range(rounds):
+        for k, (call, clock) in enumerate(calls):
+            wall, _, _, execution, _ = _once(call, clock)
+            runs[k].append((wall, execution))
+    return runs
 
 
 def interleaved(calls: list, rounds: int) -> list[list[float]]:
-    """``rounds`` rounds calling each ``(call, clock)`` once in turn (A B A B ...): per call, its seconds."""
-    seconds = [[] for _ in calls]
-    for _ in range(rounds):
-        for k, (call, clock) in enumerate(calls):
-            seconds[k].append(_once(call, clock)[0])
-    return seconds
+    """:func:`interleaved_runs`' seconds alone: per call, its seconds round by round."""
+    return [[wall for wall, _ in runs] for runs in interleaved_runs(calls, rounds)]
 
 
 def _median_and_spread(ratios: list[float]) -> tuple:
@@ -566,7 +577,7 @@ def throughput(scene, variants, renderers=RENDERERS, rounds: int = REPEATS, name
                    and r.renderer == "reference"}
     rows = []
     for k, (r, count, times) in enumerate(zip(usable, counts, seconds)):
-        first, compile_seconds, hits = warm[k]
+        first, compile_seconds, hits, _ = warm[k]
         image, device = outputs[k]
         speedup, speedup_spread = _median_and_spread([t / ours for ours, t in zip(seconds[0], times)])
         over_mitsuba, over_mitsuba_spread = _median_and_spread(
@@ -692,7 +703,8 @@ def command_targets(rows: list[dict]) -> list[dict]:
     return [TARGET.check({"name": f"render_command_peak_memory_gib_{row['format'][1:]}_{row['resolution']}"
                                   + (f"_drjit_{row['kernel_cache']}" if row.get("backend") == DRJIT else ""),
                           "value": row["peak_memory_bytes"] / GIB, "target": 1.0, "comparison": "<=",
-                          "status": "pass" if row["peak_memory_bytes"] <= GIB else "short"}) for row in rows]
+                          "status": "pass" if row["peak_memory_bytes"] <= GIB else "short", "note": ""})
+            for row in rows]
 
 
 def resolution_series(path: Path, scene) -> list[dict]:
@@ -725,15 +737,18 @@ def series_points(scene, renderers, rounds: int = SERIES_ROUNDS) -> list[dict]:
     Mitsuba ``direct``'s time over each row's, round by round (where a ``direct`` row is among them)."""
     calls = [r.prepare(scene) for r in renderers]
     warm = [_once(call, clock) for call, clock in calls]
-    seconds = interleaved(calls, rounds)
+    runs = interleaved_runs(calls, rounds)
+    seconds = [[wall for wall, _ in run] for run in runs]
     direct = next((k for k, r in enumerate(renderers) if r.integrator == "direct"), None)
     rows = []
-    for r, (first, compile_seconds, _, result), times in zip(renderers, warm, seconds):
+    for r, (first, compile_seconds, _, _, result), times, run in zip(renderers, warm, seconds, runs):
         over, spread = _median_and_spread([theirs / t for theirs, t in zip(seconds[direct], times)]
                                           if direct is not None else [])
         rows.append({"renderer": r.renderer, "variant": r.variant, "integrator": r.integrator,
                      "device": r.output(result)[1], "seconds": statistics.median(times),
-                     "seconds_spread": [min(times), max(times)], "first_call_seconds": first,
+                     "seconds_spread": [min(times), max(times)],
+                     "kernel_seconds": statistics.median(execution for _, execution in run),
+                     "first_call_seconds": first,
                      "compile_seconds": compile_seconds, "speedup_over_mitsuba_direct": over,
                      "speedup_over_mitsuba_direct_spread": spread, "rounds": rounds})
     return rows
@@ -839,9 +854,9 @@ THROUGHPUT_TARGETS = (
 LIMIT_TARGET = 1.5
 
 
-def _series_seconds(rows, key: str, variant: str) -> dict:
-    """``{count: seconds}`` of the CPU rows of ``variant`` in a sphere- or light-count series."""
-    return {row[key]: row["seconds"] for row in rows if row["variant"] == variant and row["device"] != "drjit cuda"}
+def _series_seconds(rows, key: str, variant: str, field: str = "seconds") -> dict:
+    """``{count: seconds}`` (or another ``field``) of the CPU rows of ``variant`` in a sphere- or light-count series."""
+    return {row[key]: row[field] for row in rows if row["variant"] == variant and row["device"] != "drjit cuda"}
 
 
 def targets(throughput_rows, resolution_rows, sphere_rows, light_rows=(), numpy_sphere_rows=()) -> list[dict]:
@@ -858,18 +873,24 @@ def targets(throughput_rows, resolution_rows, sphere_rows, light_rows=(), numpy_
                   if row["renderer"] != "raycast render" and row.get("device") != "drjit cuda"}
     rows = []
 
-    def target(name, value, goal, at_least):
+    def target(name, value, goal, at_least, note=""):
         passed = value >= goal if at_least else value <= goal
         rows.append(TARGET.check({"name": name, "value": value, "target": goal,
-                                  "comparison": ">=" if at_least else "<=", "status": "pass" if passed else "short"}))
+                                  "comparison": ">=" if at_least else "<=", "status": "pass" if passed else "short",
+                                  "note": note}))
 
     def ratio(theirs_key, ours_key):
         return statistics.median([theirs / mine for theirs, mine in zip(seconds_of[theirs_key], seconds_of[ours_key])])
 
     for name, scene, mitsuba, ours, goal in THROUGHPUT_TARGETS:
         theirs_key, ours_key = (scene, *mitsuba), (scene, ours, "report")
+        limit_key = (scene, ours.replace("drjit", "fused"), "report")
         if theirs_key in seconds_of and ours_key in seconds_of:
-            target(name, ratio(theirs_key, ours_key), goal, True)
+            note = ""
+            if ours.startswith("drjit") and limit_key in seconds_of:  # what one fused kernel reaches, same rounds
+                note = (f"the limit row reaches {ratio(theirs_key, limit_key):.3g}; the drjit backend takes "
+                        f"{ratio(ours_key, limit_key):.3g} times its time")
+            target(name, ratio(theirs_key, ours_key), goal, True, note)
     for precision in ("float64", "float32"):
         ours_key, limit_key = ("fig1", f"drjit {precision}", "report"), ("fig1", f"fused {precision}", "report")
         if ours_key in seconds_of and limit_key in seconds_of:
@@ -881,8 +902,13 @@ def targets(throughput_rows, resolution_rows, sphere_rows, light_rows=(), numpy_
         target("time_1000_spheres_over_10", numpy_spheres[1000] / numpy_spheres[10], 3.0, False)
     drjit_spheres = _series_seconds(sphere_rows, "spheres", "drjit float32")
     if {1000, 100_000} <= set(drjit_spheres):
+        kernel = _series_seconds(sphere_rows, "spheres", "drjit float32", "kernel_seconds")
+        host = drjit_spheres[100_000] - kernel[100_000]
         target("drjit_float32_time_100000_spheres_over_1000", drjit_spheres[100_000] / drjit_spheres[1000], 10.0,
-               False)
+               False, f"the kernels' execution grows {kernel[100_000] / kernel[1000]:.3g} times "
+                      f"({kernel[1000]:.3g} s to {kernel[100_000]:.3g} s); of the {drjit_spheres[100_000]:.3g} s "
+                      f"at 100,000 spheres, {host:.3g} s is host work that grows with the count (reading the "
+                      "spheres from the scene, their footprints and culling grids)")
     at_20k = [row["speedup_over_mitsuba_direct"] for row in sphere_rows if row["spheres"] == 20_000
               and row["variant"] == "drjit float32" and row["device"] != "drjit cuda"
               and row["speedup_over_mitsuba_direct"] is not None]
@@ -930,7 +956,7 @@ def main(args) -> int:
                                  results["scaling"]["spheres"], results["scaling"]["lights"],
                                  results["scaling"]["numpy_spheres"]) \
         + command_targets(results["scaling"]["render_command"])
-    _print("Targets", results["targets"], ["name", "value", "comparison", "target", "status"])
+    _print("Targets", results["targets"], ["name", "value", "comparison", "target", "status", "note"])
     if json_path is not None:
         write_json(json_path, DOCUMENT.check(results))
     return 0
