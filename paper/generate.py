@@ -91,7 +91,7 @@ PARTS = {
                       folder_option="--report", folder="stability",
                       copies=(("stability_sweep.png", "stability/stability_z_error.png"),)),
     "bench": Part(("bench",), ("bench.md", "bench_summary.md", "bench_equal_work.md", "bench_throughput.md", "bench_targets.md", "bench_scaling.md",
-                               "throughput.png")),
+                               "throughput.png", "scaling.png")),
     "spectral": Part(("spectral",), ("spectral_summary.md", "spectral.md"), SPECTRAL_SCENES),
 }
 
@@ -275,6 +275,7 @@ def part_files(part: str, rows: object, data: Path) -> dict[str, object]:
             "bench_targets.md": tables.targets_table(rows),
             "bench_scaling.md": tables.scaling_tables(rows["scaling"]),
             "throughput.png": lambda path: plots.throughput_plot(rows, path),
+            "scaling.png": lambda path: plots.scaling_plot(rows, path),
         }
     return copies
 

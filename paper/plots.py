@@ -133,6 +133,53 @@ def throughput_plot(bench: dict, path: Path) -> None:
     plt.close(figure)
 
 
+#: The count series of :func:`scaling_plot`: the scaling key, its count field and the axis label.
+COUNT_SERIES = (("spheres", "spheres", "spheres (constant covered area, shadows on, 1024²)"),
+                ("lights", "lights", "directional lights (Fig 1's spheres, shadows on, 16²)"))
+
+
+def scaling_plot(bench: dict, path: Path) -> None:
+    """Seconds against the sphere count and against the light count, log-log, one line per renderer.
+
+    Each row of a series is one renderer at one count (:data:`validation.bench.SCALING`); a drjit row's
+    kernels' execution seconds, where the series records them, are drawn dashed beside its total, so the
+    host work (reading the scene, building its arrays and grids) is the gap between the two lines.
+    """
+    plt = _pyplot()
+    scaling = bench.get("scaling") or {}
+    series = [(key, count, label) for key, count, label in COUNT_SERIES if scaling.get(key)]
+    figure, axes = plt.subplots(1, max(1, len(series)), figsize=(5.2 * max(1, len(series)), 3.8), squeeze=False)
+
+    def name_of(row):
+        return f"{row['renderer']} {row['variant']} {row['integrator']}" + (
+            " (cuda)" if row.get("device") == "drjit cuda" else "")
+
+    colours = {}  # one colour per renderer in both panels
+    for key, _, _ in series:
+        for row in scaling[key]:
+            colours.setdefault(name_of(row), f"C{len(colours)}")
+    for ax, (key, count, label) in zip(axes.flat, series):
+        lines = {}
+        for row in scaling[key]:
+            lines.setdefault(name_of(row), []).append(row)
+        for name, rows in lines.items():
+            rows = sorted(rows, key=lambda r: r[count])
+            ax.loglog([r[count] for r in rows], [r["seconds"] for r in rows], marker="o", markersize=3,
+                      color=colours[name], label=name)
+            kernel = [(r[count], r["kernel_seconds"]) for r in rows if r.get("kernel_seconds")]
+            if kernel and name.startswith("reference drjit"):
+                ax.loglog(*zip(*kernel), linestyle="--", linewidth=0.9, color=colours[name], label=f"{name}: kernels")
+        ax.set_xlabel(label, fontsize=8)
+        ax.set_ylabel("seconds per render")
+        ax.grid(True, which="both", linewidth=0.3)
+        ax.legend(fontsize=6)
+    if not series:
+        axes.flat[0].axis("off")
+    figure.tight_layout()
+    _save(figure, path)
+    plt.close(figure)
+
+
 def placeholder(words: str, path: Path) -> None:
     """A plot that says, in ``words``, why the plot it stands for is missing."""
     plt = _pyplot()
