@@ -136,10 +136,14 @@ def light_frame(direction) -> np.ndarray:
     """Rows ``e1, e2, w`` (float64): an orthonormal frame whose third axis is a directional light's ``w``.
 
     ``e1`` and ``e2`` span the plane across the light, in which a sphere seen
-    along the light is a disc of its radius.
+    along the light is a disc of its radius. ``direction`` may be an array of
+    directions ``(..., 3)``: one frame each, ``(..., 3, 3)``.
+
+    >>> light_frame((0.0, 0.0, 1.0)).tolist()
+    [[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]
     """
     w = np.asarray(direction, np.float64)
-    helper = np.eye(3)[np.argmin(np.abs(w))]
+    helper = np.eye(3)[np.argmin(np.abs(w), axis=-1)]
     e1 = np.cross(w, helper)
-    e1 /= np.linalg.norm(e1)
-    return np.stack([e1, np.cross(w, e1), w])
+    e1 /= np.linalg.norm(e1, axis=-1, keepdims=True)
+    return np.stack([e1, np.cross(w, e1), w], axis=-2)

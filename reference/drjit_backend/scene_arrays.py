@@ -62,20 +62,24 @@ def _csr(lo_u, hi_u, lo_v, hi_v, cells: int, T: Types) -> tuple:
     return tuple(T.UInt(a.astype(np.uint32)) for a in _csr_arrays(lo_u, hi_u, lo_v, hi_v, cells))
 
 
-def _csr_arrays(lo_u, hi_u, lo_v, hi_v, cells: int) -> tuple:
-    """:func:`_csr` as NumPy arrays: ``start`` (``cells^2 + 1``) and ``index`` (with a spare 0 at the end)."""
+def _csr_arrays(lo_u, hi_u, lo_v, hi_v, cells, base=0, total: int | None = None) -> tuple:
+    """:func:`_csr` as NumPy arrays: ``start`` (``total + 1``, default ``cells^2 + 1``) and ``index`` (the
+    items' numbers, with a spare 0 at the end). Each item's box lies in a grid of ``cells`` a side whose first
+    cell is ``base`` (both broadcast with the boxes: several grids in one list)."""
     lo_u, hi_u, lo_v, hi_v = (np.asarray(v, np.int64).reshape(-1) for v in (lo_u, hi_u, lo_v, hi_v))
+    cells, base = (np.broadcast_to(np.asarray(v, np.int64), lo_u.shape) for v in (cells, base))
+    total = int(cells[0]) ** 2 if total is None else total
     rows, cols = np.maximum(hi_u - lo_u + 1, 0), np.maximum(hi_v - lo_v + 1, 0)
     counts = np.where((rows > 0) & (cols > 0), rows * cols, 0)
     items = np.repeat(np.arange(counts.size), counts)  # item by item, each its cells row by row
     within = np.arange(items.size) - np.repeat(np.cumsum(counts) - counts, counts)
     row, col = np.divmod(within, np.maximum(cols[items], 1))
-    cell_ids = (lo_u[items] + row) * cells + lo_v[items] + col
-    inside = (cell_ids >= 0) & (cell_ids < cells * cells)  # a box of NaN bounds (a NaN scene built in code): none
-    items, cell_ids = items[inside], cell_ids[inside]
+    u, v, side = lo_u[items] + row, lo_v[items] + col, cells[items]
+    inside = (u >= 0) & (u < side) & (v >= 0) & (v < side)  # a box of NaN bounds (a NaN scene built in code): none
+    items, cell_ids = items[inside], (base[items] + u * side + v)[inside]
     order = np.argsort(cell_ids, kind="stable")  # items stay in listed order within a cell
-    start = np.zeros(cells * cells + 1, np.int64)
-    np.cumsum(np.bincount(cell_ids, minlength=cells * cells), out=start[1:])
+    start = np.zeros(total + 1, np.int64)
+    np.cumsum(np.bincount(cell_ids, minlength=total), out=start[1:])
     index = np.zeros(items.size + 1, np.int64)
     index[:-1] = items[order]
     return start, index
@@ -112,28 +116,65 @@ def tile_grid(scene: CameraSpaceScene, spheres: SphereArrays, samples: int, T: T
     return start, index, tiles, side, box_arrays
 
 
-def _grid_arrays(spheres: SphereArrays, light) -> dict:
-    """:func:`shadow_grid`'s lists and frame as NumPy values (``axes``/``discs`` ``None`` for one cell of every
-    sphere)."""
-    count = spheres.count
+@dataclass(frozen=True)
+class GridArrays:
+    """The shadow grids of a list of lights as NumPy arrays, in one CSR list.
+
+    Light ``l``'s ``cells[l]^2`` cells are ``start[base[l]:base[l] + cells[l]^2 + 1]``, offsets into the
+    shared ``index`` of sphere indices. ``directional[l]``: a grid across the light's direction, with
+    ``u0``, ``v0``, ``inverse`` (:class:`Grid`) and the frame ``axes[l]`` (3 x 3); else (a point light,
+    or a centre that is not finite) one cell of every sphere, a frame of zeros and discs of infinite
+    reach. ``discs[l]`` (4 x count): each sphere's ``(u, v, w, reach)`` in light ``l``'s frame.
+    """
+
+    directional: np.ndarray
+    cells: np.ndarray
+    base: np.ndarray
+    start: np.ndarray
+    index: np.ndarray
+    u0: np.ndarray
+    v0: np.ndarray
+    inverse: np.ndarray
+    axes: np.ndarray
+    discs: np.ndarray
+
+
+#: The (light, sphere) pairs whose discs are binned in one batch, at most (it bounds the temporary arrays).
+GRID_BATCH = 1 << 20
+
+
+def _grid_arrays(spheres: SphereArrays, lights) -> GridArrays:
+    """:func:`shadow_grid`'s lists and frames of every light of ``lights``, as NumPy values, by array
+    operations over lights and spheres together (a Python loop over 2000 lights cost half a second)."""
+    count, lights = spheres.count, list(lights)
     centre, radius = spheres.center64, spheres.radius64
-    zeros = np.zeros(count, np.int64)
-    if light.direction is None or count == 0 or not np.isfinite(centre).all():
-        return {"csr": _csr_arrays(zeros, zeros, zeros, zeros, 1), "u0": 0.0, "v0": 0.0, "inverse": 0.0, "cells": 1,
-                "axes": None, "discs": None}
-    axes = light_frame(light.direction)
-    uvw = centre @ axes.T
-    uv = uvw[:, :2]
-    reach = radius + 1e-4 * (np.abs(centre).max() + radius.max())
-    lo, hi = uv - reach[:, None], uv + reach[:, None]
-    u0, v0 = lo.min(axis=0)
-    cells = int(min(SHADOW_GRID, max(1, math.ceil(2 * math.sqrt(count)))))
-    size = max((hi - lo.min(axis=0)).max() / cells, 1e-300)
-    first = np.clip(np.floor((lo - (u0, v0)) / size), 0, cells - 1).astype(np.int64)
-    last = np.clip(np.floor((hi - (u0, v0)) / size), 0, cells - 1).astype(np.int64)
-    return {"csr": _csr_arrays(first[:, 0], last[:, 0], first[:, 1], last[:, 1], cells), "u0": float(u0),
-            "v0": float(v0), "inverse": min(1 / size, 1e300), "cells": cells, "axes": axes,
-            "discs": np.stack([*uvw.T, reach])}
+    directional = np.array([light.direction is not None for light in lights], bool).reshape(-1)
+    directional &= count > 0 and bool(np.isfinite(centre).all())
+    side = int(min(SHADOW_GRID, max(1, math.ceil(2 * math.sqrt(count)))))
+    cells = np.where(directional, side, 1)
+    axes, discs = np.zeros((len(lights), 3, 3)), np.zeros((len(lights), 4, count))
+    discs[:, 3] = math.inf
+    u0, v0, inverse = (np.zeros(len(lights)) for _ in range(3))
+    first, last = (np.zeros((len(lights), count, 2), np.int64) for _ in range(2))
+    which = np.flatnonzero(directional)
+    if which.size:
+        reach = radius + 1e-4 * (np.abs(centre).max() + radius.max())
+        axes[which] = light_frame([lights[k].direction for k in which])
+        for batch in np.array_split(which, math.ceil(which.size * count / GRID_BATCH)):
+            uvw = np.einsum("sj,lij->lsi", centre, axes[batch])
+            lo, hi = uvw[..., :2] - reach[:, None], uvw[..., :2] + reach[:, None]
+            origin = lo.min(axis=1)
+            size = np.maximum((hi - origin[:, None]).max(axis=(1, 2)) / side, 1e-300)
+            for bound, out in ((lo, first), (hi, last)):
+                out[batch] = np.clip(np.floor((bound - origin[:, None]) / size[:, None, None]), 0, side - 1)
+            u0[batch], v0[batch], inverse[batch] = origin[:, 0], origin[:, 1], np.minimum(1 / size, 1e300)
+            discs[batch, :3], discs[batch, 3] = uvw.transpose(0, 2, 1), reach
+    base = np.cumsum(cells ** 2) - cells ** 2
+    start, items = _csr_arrays(first[..., 0], last[..., 0], first[..., 1], last[..., 1], np.repeat(cells, count),
+                               np.repeat(base, count), int((cells ** 2).sum()))
+    index = np.zeros_like(items)
+    index[:-1] = items[:-1] % max(count, 1)  # the item numbers run light by light over the spheres
+    return GridArrays(directional, cells, base, start, index, u0, v0, inverse, axes, discs)
 
 
 def _opaque(T: Types, dtype, value):
@@ -151,13 +192,13 @@ def shadow_grid(scene: CameraSpaceScene, spheres: SphereArrays, light, T: Types)
     every sphere.
     """
     dtype = np.dtype(scene.render.precision)
-    arrays = _grid_arrays(spheres, light)
-    start, index = (T.UInt(a.astype(np.uint32)) for a in arrays["csr"])
-    if arrays["axes"] is None:
+    arrays = _grid_arrays(spheres, [light])
+    start, index = (T.UInt(a.astype(np.uint32)) for a in (arrays.start, arrays.index))
+    if not arrays.directional[0]:
         return Grid(start, index, 0.0, 0.0, 0.0, 1)
-    discs = tuple(T.Float(np.append(a, 0).astype(dtype)) for a in arrays["discs"])
-    return Grid(start, index, *(_opaque(T, dtype, arrays[key]) for key in ("u0", "v0", "inverse")), arrays["cells"],
-                tuple(tuple(_opaque(T, dtype, a) for a in row) for row in arrays["axes"]), discs)
+    discs = tuple(T.Float(np.append(a, 0).astype(dtype)) for a in arrays.discs[0])
+    return Grid(start, index, *(_opaque(T, dtype, float(getattr(arrays, key)[0])) for key in ("u0", "v0", "inverse")),
+                int(arrays.cells[0]), tuple(tuple(_opaque(T, dtype, a) for a in row) for row in arrays.axes[0]), discs)
 
 
 @dataclass(frozen=True)
@@ -190,34 +231,24 @@ def light_table(scene: CameraSpaceScene, sphere_arrays: SphereArrays, T: Types, 
     """:class:`LightTable` of ``scene``'s lights (its values, not differentiable); ``sphere_arrays`` its spheres."""
     lights = scene.lights
     spheres = sphere_arrays.count
-    grids = [_grid_arrays(sphere_arrays, light) for light in lights]
-    cells = np.array([g["cells"] ** 2 for g in grids], np.int64)
-    base = np.cumsum(cells) - cells
-    index_offset = np.cumsum([g["csr"][1].size - 1 for g in grids]) - np.array([g["csr"][1].size - 1 for g in grids])
-    start = np.concatenate([g["csr"][0][:-1] + off for g, off in zip(grids, index_offset)]
-                           + [np.array([sum(g["csr"][1].size - 1 for g in grids)])])
-    index = np.concatenate([g["csr"][1][:-1] for g in grids] + [np.zeros(1, np.int64)])
-    empty = np.stack([np.zeros(spheres), np.zeros(spheres), np.zeros(spheres), np.full(spheres, np.inf)])
-    discs = np.concatenate([np.concatenate([g["discs"] if g["discs"] is not None else empty,
-                                            np.zeros((4, 1))], axis=1) for g in grids], axis=1)
-    axes = np.stack([g["axes"] if g["axes"] is not None else np.zeros((3, 3)) for g in grids])
+    grids = _grid_arrays(sphere_arrays, lights)
+    # each light's discs, and a spare 0 after them
+    discs = np.concatenate([grids.discs, np.zeros((len(lights), 4, 1))], axis=2).transpose(1, 0, 2).reshape(4, -1)
 
     def column(values, kind=None):
         values = np.asarray(values)
         return (kind or T.Float)(values.astype(np.uint32 if kind is T.UInt else dtype))
 
     vector = np.array([light.direction if light.direction is not None else light.position for light in lights])
-    grid = Grid(T.UInt(start.astype(np.uint32)), T.UInt(index.astype(np.uint32)),
-                column([g["u0"] for g in grids]), column([g["v0"] for g in grids]),
-                column(np.minimum([g["inverse"] for g in grids], np.finfo(dtype).max)),
-                column([g["cells"] for g in grids], T.UInt),
-                tuple(tuple(column(axes[:, i, j]) for j in range(3)) for i in range(3)),
+    grid = Grid(T.UInt(grids.start.astype(np.uint32)), T.UInt(grids.index.astype(np.uint32)),
+                column(grids.u0), column(grids.v0), column(np.minimum(grids.inverse, np.finfo(dtype).max)),
+                column(grids.cells, T.UInt), tuple(tuple(column(grids.axes[:, i, j]) for j in range(3)) for i in range(3)),
                 tuple(column(row) for row in discs))
     return LightTable(len(lights), tuple(column(np.array([light.rgb for light in lights])[:, c]) for c in range(3)),
                       tuple(column(vector[:, i]) for i in range(3)),
                       T.Bool(np.array([light.direction is None for light in lights])),
                       frozenset("point" if light.direction is None else "directional" for light in lights),
-                      column(base, T.UInt), column(np.arange(len(lights)) * (spheres + 1), T.UInt), grid)
+                      column(grids.base, T.UInt), column(np.arange(len(lights)) * (spheres + 1), T.UInt), grid)
 
 
 class Spheres:
