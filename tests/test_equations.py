@@ -20,6 +20,8 @@ from reference.equations import albedo, exact_sum, hit, lights, shading, shadow,
 from reference.equations.ops import NUMPY, Ops
 
 BACKENDS = [("numpy", "float64"), ("numpy", "float32"), ("drjit", "float64"), ("drjit", "float32")]
+#: The float64 array types alone, for the cases float32 cannot hold.
+FLOAT64 = [b for b in BACKENDS if b[1] == "float64"]
 
 
 @dataclass(frozen=True)
@@ -104,8 +106,7 @@ def test_stable_hit_of_subnormal_and_huge_spheres(backend):
         assert abs(float(z[0]) / (4 * scale) - 1) <= tolerance, (scale, z)
 
 
-@pytest.mark.parametrize("backend", [b for b in BACKENDS if b[1] == "float64"], indirect=True,
-                         ids=lambda b: "-".join(b))
+@pytest.mark.parametrize("backend", FLOAT64, indirect=True, ids=lambda b: "-".join(b))
 def test_stable_hit_decides_a_tiny_spheres_miss_on_normal_numbers(backend):
     # a unit sphere 2.7e154 away, rays passing 8 and 24 radii from its centre: a miss, exactly (the
     # discriminant over r^2 is -63 and -575). Scaled to at most 1, r^2 and |centre x d|^2 are subnormal,
@@ -306,9 +307,9 @@ def test_exact_sums_are_exact(backend):
     assert (float(backend.numpy(s)[0]), float(backend.numpy(e2)[0])) == (1.0, backend.eps / 4)
 
 
+@pytest.mark.parametrize("backend", FLOAT64, indirect=True, ids=lambda b: "-".join(b))
 def test_scaled_exponent_of_zero_subnormal_and_non_finite(backend):
-    if backend.precision == "float32":
-        pytest.skip("scaled works on float64 (the stable sums' precision)")
+    # scaled works on float64, the stable sums' precision
     values = backend([0.0, 5e-324, 3.0, math.inf, math.nan])
     *scaled_values, e = exact_sum.scaled(values, ops=backend.ops)
     assert backend.numpy(e).tolist() == [0, -1073, 2, 0, 0]
