@@ -131,7 +131,8 @@ def test_targets_pass_and_fall_short_by_their_rule():
     # beside a drjit target, the limit row's ratio in the same rounds: all_lights over fused 4, 2, 8 (median 4)
     assert notes["fig1_1024_drjit_float64_over_llvm_ad_rgb_all_lights"] == (
         "the limit row reaches 4; the drjit backend takes 2 times its time")
-    assert notes["many_spheres_1024_drjit_float32_over_llvm_ad_rgb_all_lights"] == ""  # no limit row there
+    assert notes["many_spheres_1024_drjit_float32_over_llvm_ad_rgb_all_lights"].startswith("no limit row on this scene")
+    assert notes["fig1_1024_drjit_float64_time_over_limit"] == "round by round from 1 to 2"  # of 2, 1, 2
     # beside the sphere-count ratio, the kernels' own: 0.15 s over 0.05 s; the host's 0.9 - 0.15 s
     assert notes["drjit_float32_time_100000_spheres_over_1000"].startswith(
         "the kernels' execution grows 3 times (0.05 s to 0.15 s); of the 0.9 s at 100,000 spheres, 0.75 s is host")

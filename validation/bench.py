@@ -879,8 +879,11 @@ def targets(throughput_rows, resolution_rows, sphere_rows, light_rows=(), numpy_
                                   "comparison": ">=" if at_least else "<=", "status": "pass" if passed else "short",
                                   "note": note}))
 
+    def ratios(theirs_key, ours_key):
+        return [theirs / mine for theirs, mine in zip(seconds_of[theirs_key], seconds_of[ours_key])]
+
     def ratio(theirs_key, ours_key):
-        return statistics.median([theirs / mine for theirs, mine in zip(seconds_of[theirs_key], seconds_of[ours_key])])
+        return statistics.median(ratios(theirs_key, ours_key))
 
     for name, scene, mitsuba, ours, goal in THROUGHPUT_TARGETS:
         theirs_key, ours_key = (scene, *mitsuba), (scene, ours, "report")
@@ -890,11 +893,16 @@ def targets(throughput_rows, resolution_rows, sphere_rows, light_rows=(), numpy_
             if ours.startswith("drjit") and limit_key in seconds_of:  # what one fused kernel reaches, same rounds
                 note = (f"the limit row reaches {ratio(theirs_key, limit_key):.3g}; the drjit backend takes "
                         f"{ratio(ours_key, limit_key):.3g} times its time")
+            elif ours.startswith("drjit"):
+                note = ("no limit row on this scene: the limit kernel unrolls every sphere, and with shadows "
+                        "every pair of spheres, per light (validation/fused_limit.py)")
             target(name, ratio(theirs_key, ours_key), goal, True, note)
     for precision in ("float64", "float32"):
         ours_key, limit_key = ("fig1", f"drjit {precision}", "report"), ("fig1", f"fused {precision}", "report")
         if ours_key in seconds_of and limit_key in seconds_of:
-            target(f"fig1_1024_drjit_{precision}_time_over_limit", ratio(ours_key, limit_key), LIMIT_TARGET, False)
+            spread = ratios(ours_key, limit_key)
+            target(f"fig1_1024_drjit_{precision}_time_over_limit", statistics.median(spread), LIMIT_TARGET, False,
+                   f"round by round from {min(spread):.3g} to {max(spread):.3g}")
     largest = resolution_rows[-1]
     target(f"peak_memory_gib_{largest['resolution']}", largest["peak_memory_bytes"] / GIB, 1.0, False)
     numpy_spheres = {row["spheres"]: row["seconds"] for row in numpy_sphere_rows}
