@@ -114,7 +114,7 @@ def blockers(points, light, spheres: SphereArrays) -> list[int]:
     if points.shape[0] == 0:
         return []
     points = points.astype(np.float64)
-    center, radius = spheres.center.astype(np.float64), spheres.radius.astype(np.float64)
+    center, radius = spheres.center64, spheres.radius64  # float64, as the scene holds them
     if light.direction is not None:
         axes = light_frame(light.direction)
         points, center = points @ axes.T, center @ axes.T
