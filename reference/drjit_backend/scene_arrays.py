@@ -65,29 +65,45 @@ def _csr(lo_u, hi_u, lo_v, hi_v, cells: int, T: Types) -> tuple:
 def _csr_arrays(lo_u, hi_u, lo_v, hi_v, cells, base=0, total: int | None = None) -> tuple:
     """:func:`_csr` as NumPy arrays: ``start`` (``total + 1``, default ``cells^2 + 1``) and ``index`` (the
     items' numbers, with a spare 0 at the end). Each item's box lies in a grid of ``cells`` a side whose first
-    cell is ``base`` (both broadcast with the boxes: several grids in one list)."""
+    cell is ``base`` (both broadcast with the boxes: several grids in one list); the part of a box outside
+    its grid is left out.
+
+    By array operations, never a loop over items or cells: each box is clipped to its grid, expanded into
+    its rows (a repeat per item) and each row into its cells (a repeat per row: no division), and the
+    (cell, item) pairs, packed into one 64-bit key ``cell 2^b + item``, are sorted by NumPy's sort of
+    integers (vectorised; a stable argsort, or the radix sort of 16-bit digits that :func:`stable_order`
+    does, took two to three times as long). A key's order is the cell's, then the item's: items stay in
+    listed order within a cell.
+
+    >>> start, index = _csr_arrays([0, 1], [1, 1], [0, 0], [0, 1], 2)
+    >>> start.tolist(), index.tolist()
+    ([0, 1, 1, 3, 4], [0, 0, 1, 1, 0])
+    """
     lo_u, hi_u, lo_v, hi_v = (np.asarray(v, np.int64).reshape(-1) for v in (lo_u, hi_u, lo_v, hi_v))
     cells, base = (np.broadcast_to(np.asarray(v, np.int64), lo_u.shape) for v in (cells, base))
     total = int(cells[0]) ** 2 if total is None else total
+    # each box clipped to its grid: the cells of the box inside the grid (a box of NaN bounds, from a NaN scene
+    # built in code, is empty or a clipped one: more candidates, never fewer)
+    lo_u, lo_v = np.maximum(lo_u, 0), np.maximum(lo_v, 0)
+    hi_u, hi_v = np.minimum(hi_u, cells - 1), np.minimum(hi_v, cells - 1)
     rows, cols = np.maximum(hi_u - lo_u + 1, 0), np.maximum(hi_v - lo_v + 1, 0)
-    counts = np.where((rows > 0) & (cols > 0), rows * cols, 0)
-    # 32-bit item arithmetic where every number fits (half the memory traffic of 64-bit), each box's values
-    # repeated per cell in order (no gathers)
-    small = max(total, int(counts.sum()), lo_u.size) < 2**31 and np.abs(np.stack([lo_u, lo_v])).max(initial=0) < 2**30
-    kind = np.int32 if small else np.int64
-    items = np.repeat(np.arange(counts.size, dtype=kind), counts)  # item by item, each its cells row by row
-    within = np.arange(items.size, dtype=kind) - np.repeat((np.cumsum(counts) - counts).astype(kind), counts)
-    row, col = np.divmod(within, np.repeat(np.maximum(cols, 1).astype(kind), counts))
-    u, v = np.repeat(lo_u.astype(kind), counts) + row, np.repeat(lo_v.astype(kind), counts) + col
-    side = np.repeat(cells.astype(kind), counts)
-    inside = (u >= 0) & (u < side) & (v >= 0) & (v < side)  # a box of NaN bounds (a NaN scene built in code): none
-    cell_ids = (np.repeat(base, counts) + u.astype(np.int64) * side + v)[inside]
-    items = items[inside]
-    order = stable_order(cell_ids, total)  # items stay in listed order within a cell
+    rows = np.where(cols > 0, rows, 0)
+    first = base + lo_u * cells + lo_v  # each box's first cell; its rows are ``cells`` apart
+    row_item = np.repeat(np.arange(lo_u.size), rows)  # item by item, each its rows
+    row_start = np.repeat(first - (np.cumsum(rows) - rows) * cells, rows) + np.arange(row_item.size) * cells[row_item]
+    row_cols = cols[row_item]
+    pairs = int(row_cols.sum())
+    cell_ids = np.repeat(row_start - (np.cumsum(row_cols) - row_cols), row_cols) + np.arange(pairs)
+    bits = max(int(lo_u.size).bit_length(), 1)
     start = np.zeros(total + 1, np.int64)
     np.cumsum(np.bincount(cell_ids, minlength=total), out=start[1:])
-    index = np.zeros(items.size + 1, np.int64)
-    index[:-1] = items[order]
+    index = np.zeros(pairs + 1, np.int64)
+    if (total << bits) < 2**62:
+        keys = (cell_ids << bits) | np.repeat(row_item, row_cols)
+        keys.sort()
+        index[:-1] = keys & ((1 << bits) - 1)
+    else:  # too many cells and items for one key: the cells' stable order of the items
+        index[:-1] = np.repeat(row_item, row_cols)[stable_order(cell_ids, total)]
     return start, index
 
 
