@@ -3,7 +3,8 @@
 A render that cannot fit ends before it starts, in one line (:func:`check_memory`), instead of a
 ``MemoryError`` traceback or a process the system kills part-way. The estimate adds what a render
 holds at once: the interpreter and its libraries, the outputs it returns, the working set of the
-backend (the NumPy backend's tiles, one per thread; the drjit backend's samples in flight), one image
+backend (the NumPy backend's tiles, one per thread; the drjit backend's samples in flight, one chunk of
+:data:`CHUNK_SAMPLES` at most, and that chunk's outputs twice where the image is rendered in chunks), one image
 more per post step (:mod:`reference.post` works in place beside one copy), and the copy the writer
 of the output format makes (8-bit RGB for PNG, float32 for EXR; NPZ is written in pieces).
 
@@ -31,6 +32,14 @@ BASE_DRJIT = 130 * MIB
 TILE_ARRAYS = 48
 #: The drjit backend's bytes per sample in flight, in units of the precision's item size.
 DRJIT_VALUES_PER_SAMPLE = 3
+#: The samples one drjit kernel launch renders at most: a larger image is rendered in chunks of whole pixel rows
+#: (:func:`chunk_rows`), each the same kernel (its first row an opaque value), by
+#: :func:`reference.drjit_backend.render.render`. Every value of a launch lives in memory at once (the samples'
+#: radiance before their mean: 12 bytes a sample in float32), so a chunk bounds the peak; at 1448^2 with
+#: ``samples = 8`` (134 million samples) a single launch took 3.4 GB and then died with SIGSEGV. With chunks of
+#: 2^22 samples Fig 1's NPZ at 4096^2 peaked at 1.005 GiB, with 2^21 at 0.86 GiB (the 1 GiB target). Here, not in
+#: the backend, so that the estimate reads it without loading Dr.Jit.
+CHUNK_SAMPLES = 1 << 21
 #: Output format -> bytes per pixel of the copy its writer makes, and whether that copy is of the image's dtype.
 WRITER_BYTES = {".png": 3 * 2, ".exr": 3 * 4 * 2, ".npz": 0, "": 0}
 
@@ -45,10 +54,27 @@ def output_bytes(n: int, m: int, itemsize: int, outputs) -> int:
     return n * m * sum(per_pixel[name] for name in set(outputs))
 
 
+def chunk_rows(m: int, samples: int) -> int:
+    """The pixel rows of one drjit kernel launch on an image ``m`` pixels wide at ``samples^2`` samples a pixel:
+    as many as :data:`CHUNK_SAMPLES` holds, at least one.
+
+    >>> chunk_rows(1024, 1), chunk_rows(4096, 2), chunk_rows(2**20, 4)
+    (2048, 128, 1)
+    """
+    return max(1, CHUNK_SAMPLES // (m * samples * samples))
+
+
 def drjit_samples_in_flight(scene) -> int:
-    """The samples the drjit backend evaluates at once: every sample of the image in one kernel."""
+    """The samples the drjit backend evaluates at once: those of one chunk of :func:`chunk_rows` rows (the
+    whole image where it has fewer rows).
+
+    >>> from reference import Scene, Camera, RenderSettings
+    >>> drjit_samples_in_flight(Scene(camera=Camera(resolution=(4096, 4096)), render=RenderSettings(samples=2)))
+    2097152
+    """
     n, m = scene.camera.resolution
-    return n * m * scene.render.samples ** 2
+    s = scene.render.samples
+    return min(n, chunk_rows(m, s)) * m * s * s
 
 
 def peak_bytes(scene, outputs=("image",), suffix: str = "", backend: str | None = None,
@@ -92,6 +118,9 @@ def peak_bytes(scene, outputs=("image",), suffix: str = "", backend: str | None 
     total += n * m * writer
     if backend == "drjit":
         total += BASE_DRJIT + drjit_samples_in_flight(scene) * DRJIT_VALUES_PER_SAMPLE * itemsize
+        rows = chunk_rows(m, settings.samples)
+        if rows < n:  # in chunks: each chunk's outputs, as Dr.Jit's arrays and NumPy's, beside the whole image's
+            total += 2 * output_bytes(rows, m, itemsize, outputs)
     else:
         from .numpy_backend.loop import TILE_SAMPLES, cpu_count
 

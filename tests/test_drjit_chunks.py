@@ -1,4 +1,4 @@
-"""The drjit backend's render in chunks of pixel rows (reference.drjit_backend.render.CHUNK_SAMPLES): the same
+"""The drjit backend's render in chunks of pixel rows (reference.memory.CHUNK_SAMPLES): the same
 outputs as one launch, bit for bit; a render of 134 million samples that used to die with SIGSEGV; a shadow
 step whose hit points are not finite, inside its grid; and the bench's command row leaving no file behind."""
 
@@ -14,7 +14,7 @@ import pytest
 drjit = pytest.importorskip("drjit", reason="drjit is not installed")
 
 import reference  # noqa: E402
-from reference import load_scene  # noqa: E402
+from reference import load_scene, memory  # noqa: E402
 import reference.drjit_backend  # noqa: E402,F401
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -31,7 +31,7 @@ def test_chunks_of_rows_give_the_whole_image_bit_for_bit(monkeypatch, path, sett
     whole = reference.render(scene)
     # 4 rows of 29 pixels of s^2 samples a launch, plus a few: chunks of 4 rows and a last one of 1
     s = scene.render.samples
-    monkeypatch.setattr(drjit_render, "CHUNK_SAMPLES", 4 * 29 * s * s + 3)
+    monkeypatch.setattr(memory, "CHUNK_SAMPLES", 4 * 29 * s * s + 3)
     launches = []
     evaluate = drjit_render._evaluate
     monkeypatch.setattr(drjit_render, "_evaluate", lambda *a: launches.append(a[-1]) or evaluate(*a))

@@ -1,5 +1,6 @@
 """The drjit backend's render: the kernel's outputs evaluated in one pass (in chunks of rows where the samples
-exceed :data:`CHUNK_SAMPLES`), then post steps and the flip."""
+exceed :data:`reference.memory.CHUNK_SAMPLES`, :func:`reference.memory.chunk_rows`), then post steps and the
+flip."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ import drjit as dr
 import numpy as np
 
 from .. import camera as camera_rays
-from .. import dynamic_range, post
+from .. import dynamic_range, memory, post
 from ..numerics import numerics_for
 from ..result import OUTPUTS, RenderResult
 from ..scene import Scene
@@ -15,12 +16,6 @@ from .device import device, types
 from .kernel import image as image_channels
 from .kernel import interleaved, trace
 
-#: The samples one kernel launch renders at most: a larger image is rendered in chunks of whole pixel rows, each
-#: the same kernel (its first row an opaque value). Every value of a launch lives in memory at once (the
-#: samples' radiance before their mean: 12 bytes a sample in float32), so a chunk bounds the peak; at 1448^2 with
-#: ``samples = 8`` (134 million samples) a single launch took 3.4 GB and then died with SIGSEGV. With chunks of
-#: 2^22 samples Fig 1's NPZ at 4096^2 peaked at 1.005 GiB, with 2^21 at 0.86 GiB (the 1 GiB target).
-CHUNK_SAMPLES = 1 << 21
 
 
 def render(scene: Scene, outputs=OUTPUTS, *, where: str | None = None, footprint_culling: bool = True,
@@ -46,7 +41,7 @@ def render(scene: Scene, outputs=OUTPUTS, *, where: str | None = None, footprint
     s = scene.render.samples
     want_image, want_geometry = "image" in outputs, bool({"z", "sphere", "normal"} & set(outputs))
     scale = dynamic_range.dynamic_range_scale(scene.render, len(scene.lights))
-    step = max(1, CHUNK_SAMPLES // (m * s * s))  # rows of pixels per kernel launch
+    step = memory.chunk_rows(m, s)  # rows of pixels per kernel launch
     image = z = ids = normal = None
     for first in range(0, n, step):  # each chunk copied into the whole image: never two whole images in memory
         part = _evaluate(moved, T, want_image, want_geometry, (first, min(step, n - first)))
