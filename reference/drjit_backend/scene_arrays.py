@@ -71,8 +71,8 @@ def _csr_arrays(lo_u, hi_u, lo_v, hi_v, cells, base=0, total: int | None = None)
     By array operations, never a loop over items or cells: each box is clipped to its grid, expanded into
     its rows (a repeat per item) and each row into its cells (a repeat per row: no division), and the
     (cell, item) pairs, packed into one 64-bit key ``cell 2^b + item``, are sorted by NumPy's sort of
-    integers (vectorised; a stable argsort, or the radix sort of 16-bit digits that :func:`stable_order`
-    does, took two to three times as long). A key's order is the cell's, then the item's: items stay in
+    integers (vectorised; a stable argsort, or a radix sort of 16-bit digits, took two to three times as
+    long at 10^6 spheres). A key's order is the cell's, then the item's: items stay in
     listed order within a cell.
 
     >>> start, index = _csr_arrays([0, 1], [1, 1], [0, 0], [0, 1], 2)
@@ -98,28 +98,11 @@ def _csr_arrays(lo_u, hi_u, lo_v, hi_v, cells, base=0, total: int | None = None)
     start = np.zeros(total + 1, np.int64)
     np.cumsum(np.bincount(cell_ids, minlength=total), out=start[1:])
     index = np.zeros(pairs + 1, np.int64)
-    if (total << bits) < 2**62:
-        keys = (cell_ids << bits) | np.repeat(row_item, row_cols)
-        keys.sort()
-        index[:-1] = keys & ((1 << bits) - 1)
-    else:  # too many cells and items for one key: the cells' stable order of the items
-        index[:-1] = np.repeat(row_item, row_cols)[stable_order(cell_ids, total)]
+    # the keys fit in 63 bits wherever the lists fit in memory: ``start`` already holds ``total`` 8-byte entries
+    keys = (cell_ids << bits) | np.repeat(row_item, row_cols)
+    keys.sort()
+    index[:-1] = keys & ((1 << bits) - 1)
     return start, index
-
-
-def stable_order(keys: np.ndarray, bound: int) -> np.ndarray:
-    """``numpy.argsort(keys, kind="stable")`` for integer keys in ``[0, bound)``, as a radix sort: a stable
-    sort of each 16 bits, lowest first (NumPy sorts 16-bit keys by counting, in linear time; at 100,000
-    spheres the lists' stable sort of 64-bit keys took half the host work of a render).
-
-    >>> stable_order(np.array([70000, 3, 70000, 0, 3]), 2**17).tolist()
-    [3, 1, 4, 0, 2]
-    """
-    order = np.arange(keys.size)
-    for shift in range(0, max(int(bound - 1).bit_length(), 1), 16):
-        digit = ((keys[order] >> shift) & 0xFFFF).astype(np.uint16)
-        order = order[np.argsort(digit, kind="stable")]
-    return order
 
 
 def tile_size(count: int, rows: int, cols: int) -> int:
@@ -192,22 +175,23 @@ def _grid_arrays(spheres: SphereArrays, lights) -> GridArrays:
     axes, discs = np.zeros((len(lights), 3, 3)), np.zeros((len(lights), 4, count))
     discs[:, 3] = math.inf
     u0, v0, inverse = (np.zeros(len(lights)) for _ in range(3))
-    first, last = (np.zeros((len(lights), count, 2), np.int64) for _ in range(2))
+    first, last = (np.zeros((len(lights), 2, count), np.int64) for _ in range(2))
     which = np.flatnonzero(directional)
     if which.size:
         reach = radius + 1e-4 * (np.abs(centre).max() + radius.max())
         axes[which] = light_frame([lights[k].direction for k in which])
         for batch in np.array_split(which, math.ceil(which.size * count / GRID_BATCH)):
-            uvw = np.einsum("sj,lij->lsi", centre, axes[batch])
-            lo, hi = uvw[..., :2] - reach[:, None], uvw[..., :2] + reach[:, None]
-            origin = lo.min(axis=1)
-            size = np.maximum((hi - origin[:, None]).max(axis=(1, 2)) / side, 1e-300)
+            # per light, u, v and w each a contiguous row (a third of the time of strided columns)
+            uvw = np.einsum("sj,lij->lis", centre, axes[batch])
+            lo, hi = uvw[:, :2] - reach, uvw[:, :2] + reach
+            origin = lo.min(axis=2)
+            size = np.maximum((hi - origin[..., None]).max(axis=(1, 2)) / side, 1e-300)
             for bound, out in ((lo, first), (hi, last)):
-                out[batch] = np.clip(np.floor((bound - origin[:, None]) / size[:, None, None]), 0, side - 1)
+                out[batch] = np.clip(np.floor((bound - origin[..., None]) / size[:, None, None]), 0, side - 1)
             u0[batch], v0[batch], inverse[batch] = origin[:, 0], origin[:, 1], np.minimum(1 / size, 1e300)
-            discs[batch, :3], discs[batch, 3] = uvw.transpose(0, 2, 1), reach
+            discs[batch, :3], discs[batch, 3] = uvw, reach
     base = np.cumsum(cells ** 2) - cells ** 2
-    start, items = _csr_arrays(first[..., 0], last[..., 0], first[..., 1], last[..., 1], np.repeat(cells, count),
+    start, items = _csr_arrays(first[:, 0], last[:, 0], first[:, 1], last[:, 1], np.repeat(cells, count),
                                np.repeat(base, count), int((cells ** 2).sum()))
     index = np.zeros_like(items)
     index[:-1] = items[:-1] % max(count, 1)  # the item numbers run light by light over the spheres
