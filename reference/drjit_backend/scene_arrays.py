@@ -198,19 +198,16 @@ def _grid_arrays(spheres: SphereArrays, lights) -> GridArrays:
     return GridArrays(directional, cells, base, start, index, u0, v0, inverse, axes, discs)
 
 
-def _opaque(T: Types, dtype, value):
-    """``value`` as an opaque scalar of the precision (its largest finite value where it is beyond it)."""
-    return dr.opaque(T.Float, dtype.type(max(min(value, np.finfo(dtype).max), -np.finfo(dtype).max)))
-
-
-def shadow_grid(scene: CameraSpaceScene, spheres: SphereArrays, light, T: Types) -> Grid:
+def shadow_grid(scene: CameraSpaceScene, spheres: SphereArrays, light, T: Types, base=None) -> Grid:
     """The spheres that can block a segment toward ``light``, binned by where the segment starts.
 
     Directional: a segment from ``P`` along ``w`` can only meet a sphere whose
     disc, projected along ``w``, holds ``P``'s projection; the discs (widened
     by a margin far above rounding, as :func:`reference.culling.blockers`) are
     binned into a grid of the plane across ``w``. A point light: one cell of
-    every sphere.
+    every sphere. The grid's origin, cell size and frame (12 numbers) are one array, each read at the
+    opaque index ``base`` (default an opaque 0) plus its place, not yet evaluated: :func:`light_values`
+    evaluates them with the lights' values in one small kernel (an opaque value each was a launch each).
     """
     dtype = np.dtype(scene.render.precision)
     arrays = _grid_arrays(spheres, [light])
@@ -218,8 +215,13 @@ def shadow_grid(scene: CameraSpaceScene, spheres: SphereArrays, light, T: Types)
     if not arrays.directional[0]:
         return Grid(start, index, 0.0, 0.0, 0.0, 1)
     discs = tuple(T.Float(np.append(a, 0).astype(dtype)) for a in arrays.discs[0])
-    return Grid(start, index, *(_opaque(T, dtype, float(getattr(arrays, key)[0])) for key in ("u0", "v0", "inverse")),
-                int(arrays.cells[0]), tuple(tuple(_opaque(T, dtype, a) for a in row) for row in arrays.axes[0]), discs)
+    largest = float(np.finfo(dtype).max)  # a value beyond the precision as its largest finite value
+    numbers = np.clip([arrays.u0[0], arrays.v0[0], arrays.inverse[0], *arrays.axes[0].reshape(-1)], -largest, largest)
+    table = T.Float(numbers.astype(dtype))
+    base = dr.opaque(T.UInt, 0) if base is None else base
+    value = [dr.gather(T.Float, table, base + k) for k in range(12)]
+    return Grid(start, index, *value[:3], int(arrays.cells[0]), (tuple(value[3:6]), tuple(value[6:9]), tuple(value[9:12])),
+                discs)
 
 
 @dataclass(frozen=True)
@@ -364,7 +366,9 @@ def light_values(scene: CameraSpaceScene, spheres: SphereArrays, T: Types, dtype
             direction = value(f"lights[{index}].direction", index, 3)
         else:
             position = value(f"lights[{index}].position", index, 3)
-        lights.append(LightValues(rgb, direction, position, shadow_grid(scene, spheres, light, T) if grids else None))
+        lights.append(LightValues(rgb, direction, position, shadow_grid(scene, spheres, light, T, base) if grids else None))
+    grid_values = [v for light in lights if light.grid is not None and light.grid.axes is not None
+                   for v in (light.grid.u0, light.grid.v0, light.grid.inverse, *(a for row in light.grid.axes for a in row))]
     dr.eval(*(v for light in lights for part in (light.rgb, light.direction, light.position) if part is not None
-              for v in part if not dr.grad_enabled(v)))
+              for v in part if not dr.grad_enabled(v)), *grid_values)
     return lights
