@@ -43,8 +43,8 @@ class Grid:
     (:func:`reference.culling.light_frame`) and ``discs`` per sphere ``(u, v,
     w, reach)``: its centre in that frame and its radius widened by the margin
     of :func:`reference.culling.blockers`. ``u0``, ``v0``, ``inverse`` and
-    ``axes`` are opaque Dr.Jit values: the kernel is the same whatever the
-    geometry; ``cells`` follows from the sphere count alone (the kernel's shape).
+    ``axes`` are Dr.Jit values read from memory at an opaque index (:func:`shadow_grid`), not literals:
+    the kernel is the same whatever the geometry; ``cells`` follows from the sphere count alone (the kernel's shape).
     """
 
     start: object
