@@ -31,7 +31,7 @@ from __future__ import annotations
 
 #: The plugin name used in scene dictionaries.
 NAME = "all_lights"
-#: Relative step past a back-facing hit (as :data:`validation.mitsuba_trace.STEP`).
+#: Relative step past a back-facing hit, of ``|ray.o| + t`` (as :func:`validation.mitsuba_trace.step_past`).
 STEP = 1e-4
 
 
@@ -51,12 +51,14 @@ def register() -> None:
         def front(self, scene, ray, active):
             """The nearest front-facing hit: up to ``front_steps`` back faces stepped over along the ray."""
             si = scene.ray_intersect(mi.Ray3f(ray), active)
+            # the smallest sphere's radius: the step's scale where |ray.o| + t is 0 (as step_past)
+            scale = min((dr.min(shape.bbox().extents()) / 2 for shape in scene.shapes()), default=1.0)
             for _ in range(self.front_steps):
                 back = mi.Bool(active) & si.is_valid() & (dr.dot(si.n, ray.d) > 0)
                 if scalar and not back:
                     break
                 t = dr.norm(si.p - ray.o)
-                step = mi.Ray3f(ray.o + (t + STEP * (1 + t)) * ray.d, ray.d)
+                step = mi.Ray3f(ray.o + (t + STEP * dr.maximum(dr.norm(ray.o) + t, scale)) * ray.d, ray.d)
                 si = dr.select(back, scene.ray_intersect(step, back), si) if not scalar else scene.ray_intersect(step)
             return si
 

@@ -69,7 +69,7 @@ class Margins:
     e_t: np.ndarray
     e_normal: np.ndarray
 
-    def ambiguous(self, visible: np.ndarray, t_visible: np.ndarray) -> np.ndarray:
+    def ambiguous(self, visible: np.ndarray, t_visible: np.ndarray, start=0.0) -> np.ndarray:
         """Per pixel, whether the visible surface is decided within rounding: which sphere is seen may differ.
 
         ``visible`` (N, M) is the visible sphere (-1: none) and ``t_visible``
@@ -77,7 +77,9 @@ class Margins:
         its bound (``|disc| <= E_disc``) no farther than the visible hit
         (``t <= t_visible + E_t`` of both; ``t`` undefined counts as nearer: a
         silhouette), or another sphere's root is within ``E_t`` of each of
-        the visible one's (a tie).
+        the visible one's (a tie), or some sphere's closer root is within
+        ``E_t`` of the rays' ``start`` (:meth:`at_start`: a camera on a
+        surface).
         """
         index = np.where(visible >= 0, visible, 0)
         e_visible = np.where(visible >= 0, at_sphere(self.e_t, index), 0.0)
@@ -86,7 +88,34 @@ class Margins:
         with np.errstate(invalid="ignore"):
             front = np.isnan(self.t) | (self.t <= far + e_visible + self.e_t)
             tie = (visible >= 0) & other & (np.abs(self.t - far) <= self.e_t + e_visible)
-        return np.any((np.abs(self.disc) <= self.e_disc) & front, axis=0) | np.any(tie, axis=0)
+        return (np.any((np.abs(self.disc) <= self.e_disc) & front, axis=0) | np.any(tie, axis=0)
+                | np.any(self.at_start(start), axis=0))
+
+    def at_start(self, start=0.0) -> np.ndarray:
+        """Per sphere and pixel (spheres, N, M), whether a root lies within ``E_t`` of the ray's start.
+
+        A ray starts at ``t = start`` (0: at the camera; Mitsuba's primary
+        rays start on its near clip, :data:`validation.mitsuba_scene.NEAR_CLIP`),
+        and a root before it is not seen: the report culls ``z < 0`` ("we're
+        either inside the sphere or behind it"), Mitsuba's sphere takes the far
+        root where the near one is below the ray's start. A closer root ``t``
+        with ``-E_t <= t <= start + E_t`` (a camera on, or within rounding
+        of, the sphere's surface) may therefore be seen by one renderer and
+        not the other, which then sees the same sphere's far wall or what lies
+        behind: whether it is in front is decided within ``t``'s own error
+        bound ``E_t``, as a silhouette is within ``E_disc``. The same holds
+        for the far root ``t + 2 sqrt(disc)`` (its error bound is ``E_t``'s
+        form too): a ray that leaves the sphere at the camera may see its
+        inside wall at the ray's start in the renderer whose ray starts first.
+
+        >>> m = Margins(*(np.array([[[v]]]) for v in (1.0, -1e-9, 1e-6, 1e-8, 1e-8)))
+        >>> bool(m.at_start()[0, 0, 0]), bool(Margins(*(np.array([[[v]]]) for v in (1.0, -1e-7, 1e-6, 1e-8, 1e-8))).at_start()[0, 0, 0])
+        (True, False)
+        """
+        with np.errstate(invalid="ignore"):  # nan: no root
+            far = self.t + 2 * np.sqrt(np.maximum(self.disc, 0.0))
+            return ((self.t >= -self.e_t) & (self.t <= start + self.e_t)
+                    | (far >= -self.e_t) & (far <= start + self.e_t))
 
 
 def margins(scene: Scene, rays: Rays, roundoff: Roundoff) -> Margins:

@@ -17,7 +17,10 @@ passes a sphere's silhouette within the rounding error of the hit decision,
 or a tie between two spheres within the rounding error of ``z``, or a sphere
 that contains the camera (the report culls the far root, Mitsuba sees the
 inside wall: comparison 3 only; comparison 2 skips back-facing hits, see
-:func:`validation.mitsuba_trace.trace_front`). Any other disagreement, and any ``z`` or normal outside
+:func:`validation.mitsuba_trace.trace_front`), or a camera on a sphere's
+surface within rounding: a root within its ``E_t`` of the ray's start (the
+camera, or Mitsuba's near clip in comparison 3), so that whether the sphere
+is in front is decided by rounding (:meth:`validation.bounds.Margins.at_start`). Any other disagreement, and any ``z`` or normal outside
 its error bound, fails the scene.
 
 The error bounds (:mod:`validation.bounds`) are first-order rounding errors
@@ -78,14 +81,14 @@ def aov_image(mi, scene: Scene) -> tuple[np.ndarray, np.ndarray]:
 
 
 #: Why a pixel's disagreement is explained, by code in the explanation image.
-REASONS = {1: "silhouette", 2: "tie", 3: "camera inside sphere", 4: "near clip"}
+REASONS = {1: "silhouette", 2: "tie", 3: "camera inside sphere", 4: "near clip", 5: "camera on surface"}
 #: The reasons comparison 2 can give: its rays step over back-facing hits (:func:`trace_front`), so a
 #: sphere containing the camera is not seen there, and they are not clipped near the camera. Those two
 #: reasons are comparison 3's alone; the pixels they explain are counted there.
-RAY_REASONS = (1, 2)
+RAY_REASONS = (1, 2, 5)
 
 
-def explain(ours: np.ndarray, theirs: np.ndarray, marg: Margins, inside: np.ndarray) -> np.ndarray:
+def explain(ours: np.ndarray, theirs: np.ndarray, marg: Margins, inside: np.ndarray, start=0.0) -> np.ndarray:
     """Per pixel, 0 where the two sphere indices agree, else the code of :data:`REASONS` (-1: unexplained).
 
     ``ours`` and ``theirs`` are sphere indices (-1: no hit) on the same rays.
@@ -93,7 +96,12 @@ def explain(ours: np.ndarray, theirs: np.ndarray, marg: Margins, inside: np.ndar
     both spheres are hit and their ``t`` differ by at most ``E_t`` of each.
     Camera inside: Mitsuba's sphere contains the camera (comparison 3). Near
     clip (code 4) is decided by the caller, which knows the near-clip distance.
+    Camera on surface (code 5): either sphere's closer root is within its
+    ``E_t`` of the rays' ``start`` (:meth:`validation.bounds.Margins.at_start`;
+    ``start``: 0, or per pixel where the rays start on Mitsuba's near clip),
+    so whether it lies in front of the camera is decided within rounding.
     """
+    on_surface = marg.at_start(start)
     codes = np.where(ours == theirs, 0, -1)
     differ = np.nonzero(codes)
     for i, j in zip(*differ):
@@ -105,6 +113,8 @@ def explain(ours: np.ndarray, theirs: np.ndarray, marg: Margins, inside: np.ndar
             codes[i, j] = 2
         elif b >= 0 and inside[b]:
             codes[i, j] = 3
+        elif any(on_surface[k, i, j] for k in involved):
+            codes[i, j] = 5
     return codes
 
 
@@ -235,7 +245,8 @@ def check_scene(scene: Scene, variant: str, reason: str = "", *, mitsuba_side: S
     # 3. image: Mitsuba's camera and aov integrator, end to end
     position, aov_ids = aov_image(mi, theirs_scene)
     near = NEAR_CLIP * scene_extent(scene)
-    image_codes = explain(ours.sphere, aov_ids, marg, inside)
+    ray_start = near * rays.length  # Mitsuba's camera rays start on the near-clip plane
+    image_codes = explain(ours.sphere, aov_ids, marg, inside, ray_start)
     near_clip = (image_codes == -1) & (ours.sphere >= 0) & (aov_ids < 0) & (ours.z * rays.length <= 2 * near)
     image_codes[near_clip] = 4
     image_same = (aov_ids >= 0) & (aov_ids == ours.sphere)
@@ -243,6 +254,10 @@ def check_scene(scene: Scene, variant: str, reason: str = "", *, mitsuba_side: S
     p_error = np.zeros((n, m))
     p_error[image_same] = np.linalg.norm(position[image_same] - p_ours[image_same], axis=-1)
     image_beyond = image_same & (p_error > e_t + math.radians(camera_bound) * np.linalg.norm(p_ours, axis=-1))
+    # our hit within E_t of Mitsuba's ray start: Mitsuba may see the same sphere's far wall (code 5)
+    seen_past = image_beyond & at_sphere(marg.at_start(ray_start), np.where(image_same, ours.sphere, 0)).astype(bool)
+    image_codes[seen_past] = 5
+    image_beyond &= ~seen_past
     seconds = time.perf_counter() - start
 
     unexplained = int(np.count_nonzero(codes < 0))

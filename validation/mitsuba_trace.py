@@ -17,9 +17,24 @@ import numpy as np
 from .mitsuba_scene import sphere_index
 from .variant import is_scalar
 
-#: Relative step past a back-facing hit in :func:`trace_front` (a sphere touching the
-#: far wall from outside, within this, would be missed).
+#: Relative step past a back-facing hit in :func:`trace_front`, of ``|origin| + t`` (a sphere
+#: touching the far wall from outside, within this, would be missed).
 STEP = 1e-4
+
+
+def step_past(origin: np.ndarray, t, scale: float):
+    """How far :func:`trace_front` steps past a back-facing hit at distance ``t``: :data:`STEP` ``(|origin| + t)``.
+
+    Relative to the magnitudes the hit's float32 rounding grows with, so that
+    it is the same fraction of the scene at every scale (an absolute step of
+    ``STEP`` would jump past whole spheres in a scene of size ``1e-5``);
+    ``scale`` (the smallest sphere's radius) where both are 0 (a camera at the
+    origin on a far wall).
+
+    >>> float(step_past(np.zeros(3), 1e-5, 1e-6)), float(step_past(np.array([0.0, 0.0, 2.0]), 1.0, 1e-6))
+    (1e-09, 0.0003)
+    """
+    return STEP * np.maximum(np.linalg.norm(origin) + np.asarray(t), scale)
 
 
 def sensor_rays(mi, sensor, n: int, m: int) -> tuple[np.ndarray, np.ndarray]:
@@ -60,7 +75,7 @@ def trace_front(mi, mi_scene, origin: np.ndarray, directions: np.ndarray) -> Hit
     report's visible surface is Mitsuba's nearest *front-facing* hit. A
     back-facing hit (``n.d > 0``) at distance ``t`` is stepped over by tracing
     again from ``origin + (t + eps) d`` along the same line, ``eps =``
-    :data:`STEP` ``(1 + t)`` (not ``si.spawn_ray``, whose offset along the
+    :func:`step_past` (not ``si.spawn_ray``, whose offset along the
     normal would move the ray sideways). Directions are ``(P, 3)`` unit vectors.
     """
     count = directions.shape[0]
@@ -68,6 +83,7 @@ def trace_front(mi, mi_scene, origin: np.ndarray, directions: np.ndarray) -> Hit
     distance = np.full(count, np.inf)
     normal = np.zeros((count, 3))
     ids = {shape.id(): sphere_index(shape.id()) for shape in mi_scene.shapes()}
+    scale = min((float(np.min(np.array(shape.bbox().extents()))) / 2 for shape in mi_scene.shapes()), default=1.0)
     if is_scalar(mi.variant()):
         for p in range(count):
             ray = mi.Ray3f(mi.Point3f(*origin), mi.Vector3f(*directions[p]))
@@ -81,7 +97,7 @@ def trace_front(mi, mi_scene, origin: np.ndarray, directions: np.ndarray) -> Hit
                     distance[p] = np.linalg.norm(np.array(si.p) - origin)
                     break
                 t = np.linalg.norm(np.array(si.p) - origin)
-                ray = mi.Ray3f(mi.Point3f(*(origin + (t + STEP * (1 + t)) * directions[p])),
+                ray = mi.Ray3f(mi.Point3f(*(origin + (t + step_past(origin, t, scale)) * directions[p])),
                                mi.Vector3f(*directions[p]))
         return Hits(index, distance, normal)
 
@@ -112,6 +128,6 @@ def trace_front(mi, mi_scene, origin: np.ndarray, directions: np.ndarray) -> Hit
         if not pending.any():
             break
         t = np.linalg.norm(p_world - origin, axis=-1)
-        ray = mi.Ray3f(mi.Point3f(*(origin + (t + STEP * (1 + t))[:, None] * directions).T), d)
+        ray = mi.Ray3f(mi.Point3f(*(origin + (t + step_past(origin, t, scale))[:, None] * directions).T), d)
         active = mi.Bool(pending)
     return Hits(index, distance, normal)
