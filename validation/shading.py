@@ -65,9 +65,10 @@ from reference.scene import Scene
 from reference.dynamic_range import dynamic_range_scale
 
 from . import attribution
-from .bounds import SAFETY_FACTOR, UNIT_ROUNDOFF, Roundoff, at_sphere, margins, segment_margins
+from .bounds import (SAFETY_FACTOR, UNIT_ROUNDOFF, Roundoff, at_sphere, camera_ray_bound, margins,
+                     segment_margins)
 from .mitsuba_render import load_direct, render_centres, render_raw
-from .mitsuba_scene import load_dict, to_mitsuba_dict
+from .mitsuba_scene import NEAR_CLIP, load_dict, scene_extent, to_mitsuba_dict
 from .mitsuba_trace import trace_front
 from .mutants import MUTANTS, NOT_SEEN, cell, matrix_markdown, mutated, our_scene, rejected_text
 from .perceptual import perceptual
@@ -254,12 +255,14 @@ class Discrepancy:
 
     ``sphere``: our visible sphere (-1: none); ``mitsuba_sphere``:
     Mitsuba's; ``angle``: the angle (radians) of Mitsuba's normal to ours
-    where both see the same sphere (0 elsewhere).
+    where both see the same sphere (0 elsewhere); ``gap``: there, the
+    distance of Mitsuba's hit from ours along the ray (``None``: 0).
     """
 
     sphere: np.ndarray
     mitsuba_sphere: np.ndarray
     angle: np.ndarray
+    gap: np.ndarray | None = None
 
     @property
     def agreed(self) -> np.ndarray:
@@ -274,6 +277,78 @@ def deterministic_bound(scene: Scene, variant: str, image: np.ndarray, discrepan
     return arithmetic + geometric
 
 
+def power_change(x: np.ndarray, delta: np.ndarray, k: float) -> np.ndarray:
+    """The most ``max(0, x)^k`` can change when ``x`` moves by at most ``delta``: over ``[x - delta, x + delta]``.
+
+    ``f(y) = max(0, y)^k`` is monotone, so the change is ``max(f(x + delta) - f(x), f(x) - f(x - delta))``:
+    ``k max(x, 0)^(k-1) delta`` to first order where ``x`` is well above ``delta``, but at most ``delta^k``
+    near ``x = 0`` when ``k < 1``, where the slope ``k x^(k-1)`` has no bound (``0^0 = 1``: ``k = 0`` is
+    constant and never changes).
+
+    >>> round(float(power_change(np.array(0.5), np.array(1e-3), 2.0)), 9)  # 0.501^2 - 0.25: about 2 x 0.5 delta
+    0.001001
+    >>> round(float(power_change(np.array(0.0), np.array(1e-6), 0.1)), 4)  # delta^k: no first-order bound
+    0.2512
+    >>> float(power_change(np.array(0.3), np.array(1e-3), 0.0))
+    0.0
+    """
+    def f(y):
+        return np.maximum(y, 0.0) ** k
+    return np.maximum(f(x + delta) - f(x), f(x) - f(x - delta))
+
+
+def normal_spread(scene: Scene, roundoff: Roundoff, marg, discrepancy: Discrepancy,
+                  normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per pixel (N, M), how far Mitsuba's unit normal may be from ours (``normal``, (N, M, 3)): ``(a_n, e_n)``,
+    0 where they see different spheres or none (:func:`bound_parts`).
+
+    ``a_n``, the angle: the measured one counted up to its bound ``E_n``, plus ``K u (1 + D/r)`` for
+    Mitsuba's own camera ray; ``e_n``, the length: our normal's ``| |n| - 1 |`` (the report's ``(P - c)/r``
+    is not renormalised: its length is off by the hit's error over ``r``), up to the same bound.
+    """
+    sphere = discrepancy.agreed
+    hit = sphere >= 0
+    index = np.where(hit, sphere, 0)
+    e_normal = np.nan_to_num(at_sphere(marg.e_normal, index), nan=0.0)
+    angle = np.minimum(discrepancy.angle, e_normal)
+    position = np.asarray(scene.camera.position, dtype=np.float64)
+    distance = np.array([np.linalg.norm(np.asarray(s.center) - position) / s.radius for s in scene.spheres])
+    length = np.minimum(np.abs(np.linalg.norm(np.asarray(normal, dtype=np.float64), axis=-1) - 1), e_normal)
+    return (np.where(hit, angle + SAFETY_FACTOR * roundoff.storage * (1 + distance[index]), 0.0),
+            np.where(hit, length, 0.0))
+
+
+@dataclass(frozen=True)
+class LitCosines:
+    """At the pixels of a mask, in world space: ``t`` (distance along the ray), the hit ``point`` (P, 3), and
+    per light ``cosine`` (``n.l``), ``v_r`` (``v.R``, ``R = 2 (n.l) n - l``) and the light's ``distance``
+    (``inf``: directional), each (P,)."""
+
+    t: np.ndarray
+    point: np.ndarray
+    cosine: list
+    v_r: list
+    distance: list
+
+
+def lit_cosines(scene: Scene, z: np.ndarray, normal: np.ndarray, hit: np.ndarray) -> LitCosines:
+    """The shading's cosines of a render's ``z`` and camera-space ``normal`` (output orientation) at ``hit``."""
+    rays = primary_rays(scene)
+    rotation = world_from_camera_rotation(scene.camera.yaw, scene.camera.pitch, scene.camera.roll)
+    n_world = np.asarray(normal, dtype=np.float64)[hit] @ rotation.T
+    t = np.asarray(z, dtype=np.float64)[hit] * rays.length[hit]
+    view = -rays.direction[hit]
+    point = rays.origin + t[:, None] * rays.direction[hit]
+    cosines, v_rs, distances = [], [], []
+    for light in scene.lights:
+        w_light, d = toward_light_rows(light, point)
+        cosine = np.einsum("ij,ij->i", n_world, w_light)
+        cosines.append(cosine)
+        v_rs.append(np.einsum("ij,ij->i", view, 2 * cosine[:, None] * n_world - w_light))
+        distances.append(d)
+    return LitCosines(t, point, cosines, v_rs, distances)
+
+
 def bound_parts(scene: Scene, variant: str, image: np.ndarray,
                 discrepancy: Discrepancy) -> tuple[np.ndarray, np.ndarray]:
     """The two parts of :func:`deterministic_bound`, per pixel and channel: ``(arithmetic, geometric)``.
@@ -281,31 +356,65 @@ def bound_parts(scene: Scene, variant: str, image: np.ndarray,
     Arithmetic: ``K u (1 + k) max(1, |I|)``, ``u`` the unit
     roundoff of Mitsuba's stored values (float32) plus ours; the specular
     power ``(v.R)^k`` multiplies a relative error of ``v.R`` by ``k``.
-    Geometry: Mitsuba's normal differs from ours by the angle ``a`` that the
-    geometry check measures on our rays (``discrepancy``, the result of
-    :func:`normal_discrepancy`), counted only up to its computed bound ``E_n``
-    (a larger angle is a wrong normal, not rounding, and must not widen the
-    bound: a renderer with a wrong normal fails here), plus ``K u (1 + D/r)`` for its own camera ray
-    being a rounding away from ours. That moves ``n.l`` by up to ``a`` and
-    ``v.R`` by up to ``2a``, so the pixel moves by up to ``W (1 + 2k) a``,
-    with ``W`` the most its sphere's lit terms can add (:func:`sphere_weights`).
+
+    Geometry, per light: Mitsuba's normal differs from ours by the angle
+    ``a_n`` that the geometry check measures on our rays (``discrepancy``,
+    the result of :func:`normal_discrepancy`), counted only up to its
+    computed bound ``E_n`` (a larger angle is a wrong normal, not rounding,
+    and must not widen the bound: a renderer with a wrong normal fails here),
+    plus ``K u (1 + D/r)`` for its own camera ray being a rounding away from
+    ours; its length by ``e_n``, our normal's ``| |n| - 1 |`` (both:
+    :func:`normal_spread`). The direction toward the light differs by ``a_l = K u`` (its
+    rounding), and toward a point light at ``q`` also by the hit point's
+    offset over the light's distance: ``a_l = K u (1 + (|q| + |P|)/d) +
+    (e_P + E_cam t)/d``, ``e_P`` the measured gap between the two hits along
+    the ray, counted up to its bound ``E_t``, and ``E_cam t`` the camera rays'
+    angle at the hit's distance (a light near the surface turns fastest).
+    So ``n.l`` moves by up to ``a_n + e_n + a_l`` and ``v.R`` (``R = 2 (n.l) n
+    - l``: turning ``n`` by ``a`` turns ``R`` by ``2 a``, scaling it by ``1 -
+    e`` moves ``R`` by ``4 e``) by up to ``2 a_n + 4 e_n + a_l``; the pixel by
+    up to::
+
+        sum_lights A (lambert power_change(n.l, a_n + e_n + a_l, 1)
+                      + specular power_change(v.R, 2 a_n + 4 e_n + a_l, k))
+
+    with ``A`` the sphere's largest albedo times the light's colour and the
+    dynamic-range scale (as in :func:`sphere_weights`): :func:`power_change` is the change of
+    ``max(0, v.R)^k`` over that range, ``k`` times it where ``v.R`` is well
+    above it, but up to ``(2 a_n + a_l)^k`` near ``v.R = 0`` when ``k < 1``.
     """
     K = SAFETY_FACTOR
     u = Roundoff.of(variant, scene.render.precision).storage
     k = scene.camera.specular_exponent if any(any(s.specular) for s in scene.spheres) else 0.0
     arithmetic = K * u * (1 + k) * np.maximum(1.0, np.abs(image))
-    sphere, angle = discrepancy.agreed, discrepancy.angle
+    sphere = discrepancy.agreed
+    gap = np.zeros(sphere.shape) if discrepancy.gap is None else discrepancy.gap
     hit = sphere >= 0
-    if hit.any():  # the measured angle counts only up to its own computed bound (the geometry check's E_n)
-        e_n = at_sphere(margins(scene, primary_rays(scene), Roundoff.of(variant, scene.render.precision)).e_normal,
-                        np.where(hit, sphere, 0))
-        angle = np.where(hit, np.minimum(angle, np.nan_to_num(e_n, nan=0.0)), angle)
     geometric = np.zeros(image.shape)
-    if hit.any():
-        position = np.asarray(scene.camera.position, dtype=np.float64)
-        distance = np.array([np.linalg.norm(np.asarray(s.center) - position) / s.radius for s in scene.spheres])
-        angle = angle[hit] + K * u * (1 + distance[sphere[hit]])
-        geometric[hit] = sphere_weights(scene)[sphere[hit]] * (1 + 2 * k) * angle[:, None]
+    if not hit.any():
+        return arithmetic, geometric
+    roundoff = Roundoff.of(variant, scene.render.precision)
+    rays = primary_rays(scene)
+    marg = margins(scene, rays, roundoff)
+    index = np.where(hit, sphere, 0)
+    # the measured angle and gap count only up to their own computed bounds (the geometry check's E_n, E_t)
+    ours = render(scene, outputs=("z", "normal"))
+    a_n, e_n = (part[hit] for part in normal_spread(scene, roundoff, marg, discrepancy, ours.normal))
+    gap = np.minimum(gap[hit], np.nan_to_num(at_sphere(marg.e_t, index)[hit], nan=0.0))
+    lit = lit_cosines(scene, ours.z, ours.normal, hit)
+    e_point = gap + camera_ray_bound(scene, roundoff) * lit.t
+    lambert = np.array([s.lambert for s in scene.spheres]).reshape(-1, 3)[sphere[hit]]
+    specular = np.array([s.specular for s in scene.spheres]).reshape(-1, 3)[sphere[hit]]
+    albedo = np.array([[a.peak for a in s.albedo] for s in scene.spheres]).reshape(-1, 3)[sphere[hit]]
+    scale = dynamic_range_scale(scene.render, len(scene.lights))
+    for light, cosine, v_r, d in zip(scene.lights, lit.cosine, lit.v_r, lit.distance):
+        a_l = np.full(lit.t.shape, K * u)
+        if light.position is not None:
+            reach = np.linalg.norm(light.position) + np.linalg.norm(lit.point, axis=-1)
+            a_l = a_l + (K * u * reach + e_point) / d
+        spread = (lambert * power_change(cosine, a_n + e_n + a_l, 1.0)[:, None]
+                  + specular * power_change(v_r, 2 * a_n + 4 * e_n + a_l, k)[:, None])
+        geometric[hit] += albedo * np.asarray(light.rgb) * scale * spread
     return arithmetic, geometric
 
 
@@ -328,7 +437,7 @@ def normal_discrepancy(scene: Scene, mitsuba_side: Scene | None = None, hits=Non
     ``mitsuba_side``: the scene Mitsuba is given, if not ``scene`` (negative controls);
     ``hits``: its :func:`mitsuba_hits`, if already traced.
     """
-    ours = render(scene, outputs=("sphere", "normal"))
+    ours = render(scene, outputs=("z", "sphere", "normal"))
     if not scene.spheres:
         return Discrepancy(ours.sphere, ours.sphere, np.zeros(ours.sphere.shape))
     hits = mitsuba_hits(scene if mitsuba_side is None else mitsuba_side) if hits is None else hits
@@ -341,7 +450,10 @@ def normal_discrepancy(scene: Scene, mitsuba_side: Scene | None = None, hits=Non
     cosine = np.clip(np.einsum("ijk,ijk->ij", theirs, mine), -1.0, 1.0)
     sine = np.linalg.norm(np.cross(theirs, mine), axis=-1)
     angle = np.where(same & (ours.sphere >= 0), np.arctan2(sine, cosine), 0.0)
-    return Discrepancy(ours.sphere, mitsuba_sphere, angle)
+    rays = primary_rays(scene)
+    with np.errstate(invalid="ignore"):  # inf - inf where neither hits
+        gap = np.where(same & (ours.sphere >= 0), np.abs(hits.distance.reshape(n, m) - ours.z * rays.length), 0.0)
+    return Discrepancy(ours.sphere, mitsuba_sphere, angle, gap)
 
 
 def sphere_weights(scene: Scene, lights=None) -> np.ndarray:
@@ -360,9 +472,10 @@ def sphere_weights(scene: Scene, lights=None) -> np.ndarray:
 
 
 #: Why a pixel beyond the bound is explained, by code (0: within the bound, -1: unexplained).
-CAUSES = {1: "silhouette", 2: "shadow_boundary", 3: "grazing"}
+CAUSES = {1: "silhouette", 2: "shadow_boundary", 3: "grazing", 4: "stripe_edge"}
 #: Colours of the classes image: silhouette (blue), shadow boundary (yellow), grazing (orange), unexplained (red).
-_CAUSE_COLOURS = {1: (0.2, 0.4, 1.0), 2: (1.0, 1.0, 0.2), 3: (1.0, 0.6, 0.1), -1: (1.0, 0.0, 0.0)}
+_CAUSE_COLOURS = {1: (0.2, 0.4, 1.0), 2: (1.0, 1.0, 0.2), 3: (1.0, 0.6, 0.1), 4: (0.6, 0.2, 1.0),
+                  -1: (1.0, 0.0, 0.0)}
 #: Shadow-boundary pixels whose numbers the record lists, largest error first.
 LISTED_PIXELS = 8
 
@@ -385,7 +498,9 @@ def explain(scene: Scene, variant: str, error: np.ndarray, bound: np.ndarray,
     1. **silhouette**: the visible surface itself may differ, some sphere's
        primary-hit discriminant being within its bound ``E_disc`` in front of
        the visible surface, or two spheres' ``t`` within ``E_t`` of each
-       other (:meth:`validation.bounds.Margins.ambiguous`);
+       other, or some sphere's closer root within ``E_t`` of where Mitsuba's
+       camera ray starts, on its near clip (a camera on a surface:
+       :meth:`validation.bounds.Margins.ambiguous`);
     2. **shadow_boundary**: on our visible sphere, for some lights the
        shadow segment's verdict is within its bound: a blocker's ``|l| - r``
        within Mitsuba's origin offset ``mag`` plus rounding, or its root
@@ -395,6 +510,13 @@ def explain(scene: Scene, variant: str, error: np.ndarray, bound: np.ndarray,
     3. **grazing**: as 2, where the light is at the sphere's own terminator
        instead: ``|n.l| < sqrt(2 E_t / r) + E_n`` (a specular term is
        not zero there, and either side's ``n.l`` may have the other sign).
+    4. **stripe_edge**: a striped channel's band is decided within the
+       normal's bound: ``b = (n.axis + 1)/2 count`` within ``count/2 (a_n +
+       e_n + K u)`` of a band edge (:func:`normal_spread`, and the rounding
+       of ``n.axis``), so Mitsuba's texture may take the other
+       value, and the error is at most the bound plus ``|high - low|`` times
+       the most the channel's albedo multiplies (ambient plus every light's
+       ``lambert + specular``, scaled).
 
     Any other pixel beyond the bound is unexplained (-1). ``offset = False``
     leaves Mitsuba's shadow-ray origin offset out of the bound (a control).
@@ -411,7 +533,8 @@ def explain(scene: Scene, variant: str, error: np.ndarray, bound: np.ndarray,
     hit = ours.sphere >= 0
     index = np.where(hit, ours.sphere, 0)
     t_visible = np.where(hit, ours.z * rays.length, np.inf)
-    ambiguous = marg.ambiguous(ours.sphere, t_visible)
+    start = NEAR_CLIP * scene_extent(scene) * rays.length  # Mitsuba's camera rays start on its near clip
+    ambiguous = marg.ambiguous(ours.sphere, t_visible, start)
     codes[beyond & ambiguous] = 1
 
     todo = beyond & ~ambiguous & hit
@@ -443,8 +566,26 @@ def explain(scene: Scene, variant: str, error: np.ndarray, bound: np.ndarray,
                                     "t0": float(seg.t0[p]), "distance": _finite(seg.distance[p])})
         segment_flip |= flips
         allowance += (flips | at_terminator)[:, None] * sphere_weights(scene, (light,))[which]
+    stripe_flip = np.zeros(rows.size, dtype=bool)
+    a_n, e_len = (part[rows, cols] for part in normal_spread(scene, roundoff, marg, discrepancy, ours.normal))
+    scale = dynamic_range_scale(scene.render, len(scene.lights))
+    light = np.sum([l.rgb for l in scene.lights], axis=0) if scene.lights else np.zeros(3)
+    for c in range(3):
+        for k, sphere in enumerate(scene.spheres):
+            pattern = sphere.albedo[c]
+            if not hasattr(pattern, "axis") or pattern.low == pattern.high:
+                continue
+            mine = which == k
+            band = (normal[mine] @ np.asarray(pattern.axis, dtype=np.float64) + 1) / 2 * pattern.count
+            reach = pattern.count / 2 * (a_n[mine] + e_len[mine] + SAFETY_FACTOR * roundoff.storage)
+            edge = np.clip(np.rint(band), 0, pattern.count - 1)  # the nearest edge a flip can cross
+            flip = np.abs(band - edge) <= reach
+            stripe_flip[np.flatnonzero(mine)[flip]] = True
+            most = (abs(pattern.high - pattern.low) * pattern.scale * scale
+                    * (sphere.ambient[c] + light[c] * (sphere.lambert[c] + sphere.specular[c])))
+            allowance[np.flatnonzero(mine)[flip], c] += most
     covered = np.all(error[rows, cols] <= bound[rows, cols] + allowance, axis=-1) & allowance.any(axis=-1)
-    codes[rows[covered], cols[covered]] = np.where(segment_flip[covered], 2, 3)
+    codes[rows[covered], cols[covered]] = np.where(segment_flip[covered], 2, np.where(stripe_flip[covered], 4, 3))
     order = np.argsort(-error[rows, cols].max(axis=-1))
     for p in order:
         if covered[p] and segment_flip[p] and len(shadow_pixels) < LISTED_PIXELS:
@@ -538,6 +679,7 @@ SCHEMA = Schema("one scene of raycast validate shading --json", RUN_FIELDS + (
     Field("explained_silhouette", NUMBER, "comparison 1: of them, the visible surface within its hit bound (explain)"),
     Field("explained_shadow_boundary", NUMBER, "comparison 1: of them, a shadow segment within its bound (explain)"),
     Field("explained_grazing", NUMBER, "comparison 1: of them, a light at the sphere's terminator within its bound"),
+    Field("explained_stripe_edge", NUMBER, "comparison 1: of them, a stripe band edge within the normal's bound"),
     Field("unexplained_pixels", NUMBER, "comparison 1: of them, none of these"),
     Field("shadow_boundary_pixels", LIST, "comparison 1: the largest-error shadow_boundary pixels: {pixel [row, col], "
           "error, segments: [{light, blocker, l_minus_r, mag, tolerance, t0, distance (null: directional)}]}"),
