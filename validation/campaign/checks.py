@@ -13,7 +13,9 @@ report plots it, so a bound that is never approached shows.
 - ``backends``: the NumPy and drjit backends agree as docs/drjit.md states
   (hit masks identical or explained by the rounding bounds; ``z`` bit for bit;
   normals bit for bit in the report's numerics, within 8 u in the stable;
-  the image within ``8 u (1 + k)`` of its peak);
+  the image within ``8 u (1 + k)`` of its peak, plus the specular power's
+  change where ``k < 1`` and the post steps' gain: :func:`image_bound`;
+  non-finite values equal);
 - ``numerics``: the report's and the stable hit agree on every hit/miss
   verdict outside the rounding band of the hit decision, and on ``z`` within
   the report form's first-order error bound (:func:`validation.bounds.margins`
@@ -121,19 +123,93 @@ def backends(ours: Scene, theirs: Scene, variant: str) -> Outcome:
         problems.append(f"normals differ at {int(np.any(normal_error > 0, axis=-1).sum())} pixels (docs: bit for bit)")
     elif normal_error.max(initial=0) > STABLE_NORMAL_BOUND * u:
         problems.append(f"normals differ by {normal_error.max() / u:.3g} u (bound {STABLE_NORMAL_BOUND:g} u)")
-    peak = float(np.abs(numpy_result.image).max(initial=0))
-    bound = IMAGE_BOUND * u * (1 + ours.camera.specular_exponent) * peak
-    error = np.abs(drjit_result.image - numpy_result.image)
-    if not ours.render.post:  # post steps mix pixels: compare where the hit agrees
-        error = error[same]
-    if not np.isfinite(bound):
-        if not np.array_equal(drjit_result.image, numpy_result.image, equal_nan=True):
-            problems.append("images differ where the bound is not finite (they must be equal)")
-        return _outcome(problems)
-    worst = float(error.max(initial=0))
-    if worst > bound:
-        problems.append(f"image differs by {worst:.3g}, beyond its bound {bound:.3g} (8 u (1 + k) of the peak)")
-    return _outcome(problems, worst, bound, worst / bound if bound > 0 else (0.0 if worst == 0 else math.inf))
+    bound = image_bound(ours, numpy_result, drjit_result, hit)
+    finite = np.isfinite(numpy_result.image)
+    if not np.array_equal(finite, np.isfinite(drjit_result.image)) or not np.array_equal(
+            numpy_result.image[~finite], drjit_result.image[~finite], equal_nan=True):
+        problems.append("the images' non-finite values differ (they must be equal)")
+    error = np.where(finite & np.isfinite(drjit_result.image), np.abs(drjit_result.image - numpy_result.image), 0.0)
+    if not ours.render.post:  # post steps mix pixels: compare everywhere, else where the hit agrees
+        error, bound = error[same], bound[same]
+    worst, worst_bound, ratio = _ratio(error, bound)
+    if ratio is not None and ratio > 1:
+        problems.append(f"image differs by {worst:.3g}, beyond its bound {worst_bound:.3g} (8 u (1 + k) of the "
+                        "peak, the specular power's change near v.R = 0 where k < 1, and the post steps' gain)")
+    return _outcome(problems, worst, worst_bound, ratio)
+
+
+def image_bound(scene: Scene, numpy_result, drjit_result, hit: np.ndarray) -> np.ndarray:
+    """Per pixel and channel, the bound of ``|image_drjit - image_numpy|`` (docs/drjit.md, derived here).
+
+    Before post steps: ``8 u (1 + k)`` of the finite peak (Dr.Jit's ``x^k`` is
+    ``exp2(k log2 x)``, and the stable normals differ by an ulp of ``hypot``:
+    a relative error of ``v.R`` is multiplied by ``k``), plus, where ``k < 1``,
+    the specular power's change over the normals' measured difference ``dn``:
+    ``R = 2 (n.l) n - l`` moves by ``4 |dn|``, and ``max(0, v.R)^k`` by
+    :func:`validation.shading.power_change` over that, which near ``v.R = 0``
+    is up to ``(4 |dn|)^k``, beyond any multiple of ``u`` (the slope ``k
+    x^(k-1)`` has no bound there), times each light's ``albedo L specular``.
+    The post steps are the same function in both backends
+    (:func:`reference.post.apply_steps`), so the difference after them is at
+    most the one before times their gain (:func:`post_gain`) plus their own
+    rounding.
+    """
+    from reference.dynamic_range import dynamic_range_scale
+
+    from ..shading import lit_cosines, power_change
+
+    u = _unit_roundoff(scene)
+    k = scene.camera.specular_exponent
+    pre = numpy_result.image
+    if scene.render.post:
+        pre = render(replace(scene, render=replace(scene.render, post=(), backend="numpy")), ("image",)).image
+    finite = pre[np.isfinite(pre)]
+    peak = float(np.abs(finite).max(initial=0))
+    bound = np.full(pre.shape, IMAGE_BOUND * u * (1 + k) * peak)
+    moved = hit & np.any(drjit_result.normal != numpy_result.normal, axis=-1)
+    if k < 1 and moved.any():
+        dn = np.linalg.norm(np.asarray(drjit_result.normal, dtype=np.float64)[moved]
+                            - np.asarray(numpy_result.normal, dtype=np.float64)[moved], axis=-1)
+        sphere = numpy_result.sphere[moved]
+        specular = np.array([s.specular for s in scene.spheres]).reshape(-1, 3)[sphere]
+        albedo = np.array([[a.peak for a in s.albedo] for s in scene.spheres]).reshape(-1, 3)[sphere]
+        scale = dynamic_range_scale(scene.render, len(scene.lights))
+        lit = lit_cosines(scene, numpy_result.z, numpy_result.normal, moved)
+        for light, v_r in zip(scene.lights, lit.v_r):
+            bound[moved] += albedo * np.asarray(light.rgb) * scale * specular * power_change(v_r, 4 * dn, k)[:, None]
+    if scene.render.post:
+        gain, rounding = post_gain(pre, scene.render.post, u)
+        bound = np.full(pre.shape, gain * float(bound.max(initial=0)) + rounding)
+    return bound
+
+
+def post_gain(image: np.ndarray, steps, u: float) -> tuple[float, float]:
+    """How much the post ``steps`` can grow a difference between two images near ``image``: ``(gain, rounding)``.
+
+    A blur is a mean (gain 1); a bloom adds ``strength`` times the blurred
+    excess over the threshold, so its gain is ``1 + strength`` (linear) or
+    ``1 + 2 strength max(0, peak - threshold)`` (quadratic: the slope of the
+    squared excess at the step's largest input). Each step rounds its sums:
+    up to ``2 (2 (2 radius + 1) + 3) u`` of its output's peak between the two
+    images (two blurs of ``2 radius + 1`` terms, a subtraction, a product and a sum).
+
+    >>> from reference.scene import Bloom
+    >>> post_gain(np.full((2, 2, 3), 2.0), (Bloom(threshold=1.0, strength=0.5, radius=0, falloff="quadratic"),), 0.0)
+    (2.0, 0.0)
+    """
+    from reference.post import apply_steps
+    from reference.scene import Bloom
+
+    gain, rounding = 1.0, 0.0
+    for step in steps:
+        peak = float(np.abs(image[np.isfinite(image)]).max(initial=0))
+        if isinstance(step, Bloom):
+            slope = 1.0 if step.falloff == "linear" else 2 * max(0.0, peak - step.threshold)
+            gain *= 1 + step.strength * slope
+        image = apply_steps(image, (step,))
+        out = float(np.abs(image[np.isfinite(image)]).max(initial=0))
+        rounding = rounding * (gain if isinstance(step, Bloom) else 1) + 2 * (2 * (2 * step.radius + 1) + 3) * u * out
+    return gain, rounding
 
 
 # --- report against stable numerics ----------------------------------------------------------------

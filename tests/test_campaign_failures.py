@@ -1,0 +1,145 @@
+"""The campaign's failures, fixed: each shrunk scene it committed passes its check now, and each new bound is tight.
+
+``paper/generated/data/campaign_failures/CHECK-INDEX.toml`` are the scenes the 958-scene campaign of seed 1 found
+failing, shrunk (docs/campaign.md). Every one failed its check on the code that found it; the fixes, each a bound
+derived as the others are (``docs/validation.md``):
+
+- a camera on, or within rounding of, a sphere's surface (geometry and shading): a root within its own ``E_t`` of
+  the ray's start (:meth:`validation.bounds.Margins.at_start`), and :func:`validation.mitsuba_trace.trace_front`'s
+  step past a back face made relative (an absolute ``1e-4`` jumped over whole spheres of a small scene);
+- the shading bound's light direction toward a point light near the surface, the length of the report's
+  unnormalised normal, the specular power's change near ``v.R = 0`` where ``k < 1``
+  (:func:`validation.shading.power_change`), and a stripe band edge decided within the normal's bound;
+- the backends' image bound: the same ``k < 1`` term, the post steps' gain, and non-finite pixels compared as
+  equal values (:func:`validation.campaign.checks.image_bound`).
+
+The tightness tests below fail when the rule or bound they test is 10 times too wide.
+"""
+
+from __future__ import annotations
+
+import tomllib
+
+import numpy as np
+import pytest
+
+from validation_fixtures import ROOT, chosen_variant, mi, require_mitsuba  # noqa: F401
+
+FAILURES = sorted((ROOT / "paper" / "generated" / "data" / "campaign_failures").glob("*.toml"))
+#: The least share of a bound that some scene's error must use (as tests/test_validation_tightness.py).
+TIGHT = 0.1
+
+
+def _check(path, variant):
+    from validation.campaign.worker import Settings, run_check
+
+    return run_check(path.stem.split("-")[0], tomllib.loads(path.read_text()), str(path),
+                     Settings(seed=1, variant=variant, shrink=False))
+
+
+def test_the_committed_failures_are_there():
+    kinds = {path.stem.split("-")[0] for path in FAILURES}
+    assert len(FAILURES) == 98 and kinds == {"backends", "geometry", "shading"}
+
+
+@pytest.mark.validation
+@pytest.mark.parametrize("path", FAILURES, ids=lambda path: path.stem)
+def test_a_shrunk_failure_passes_its_check(path, mi, chosen_variant):
+    outcome = _check(path, chosen_variant[0])
+    assert outcome.verdict == "pass", outcome.message
+
+
+@pytest.mark.validation
+@pytest.mark.parametrize("name, low, high", [
+    ("backends-293", 0.1, 1.0),   # k = 0.029, stable normals an ulp apart near v.R = 0
+    ("backends-234", 0.1, 1.0),   # a quadratic bloom's gain
+    ("shading-815", 0.1, 1.0),    # k = 0.24 near v.R = 0
+    ("shading-850", 0.1, 1.0),    # a point light 0.02 from a sphere of radius 0.001
+    ("shading-84", 0.1, 1.0),     # a point light 0.004 from the surface, a stripe band edge
+])
+def test_the_new_bounds_are_reached(name, low, high, mi, chosen_variant):
+    """Each scene's worst error within the bound uses at least a tenth of it: ten times the new terms fails here."""
+    outcome = _check(ROOT / "paper" / "generated" / "data" / "campaign_failures" / f"{name}.toml", chosen_variant[0])
+    assert outcome.verdict == "pass" and low <= outcome.ratio <= high, (outcome.ratio, outcome.message)
+
+
+def _margins(t, e_t, disc=1.0):
+    from validation.bounds import Margins
+
+    one = (np.array([[[v]]], dtype=np.float64) for v in (disc, t, 1e-9, e_t, 1e-9))
+    return Margins(*one)
+
+
+@pytest.mark.parametrize("t, start, seen", [
+    (-0.5e-6, 0.0, True), (0.5e-6, 0.0, True), (-3e-6, 0.0, False), (3e-6, 0.0, False),
+    (1.5e-6, 1e-6, True), (4.5e-6, 1e-6, False)])
+def test_a_camera_on_a_surface_explains_a_disagreement_within_e_t_only(t, start, seen):
+    """Ours sees sphere 0, the other renderer nothing: explained (code 5) only where the closer root is within
+    ``E_t = 1e-6`` of the ray's start; at three times ``E_t`` it is unexplained. A rule ten times wider fails."""
+    from validation.geometry import explain
+
+    codes = explain(np.array([[0]]), np.array([[-1]]), _margins(t, 1e-6), np.array([False]), start)
+    assert codes[0, 0] == (5 if seen else -1)
+
+
+def test_a_camera_on_a_surface_counts_the_far_root_too():
+    """A ray leaving the sphere at the camera (far root ``t + 2 sqrt(disc)`` at ``0.5 E_t``) is explained."""
+    from validation.geometry import explain
+
+    marg = _margins(-2.0 + 0.5e-6, 1e-6, disc=1.0)
+    assert explain(np.array([[-1]]), np.array([[0]]), marg, np.array([False]))[0, 0] == 5
+    marg = _margins(-2.0 + 3e-6, 1e-6, disc=1.0)
+    assert explain(np.array([[-1]]), np.array([[0]]), marg, np.array([False]))[0, 0] == -1
+
+
+def test_the_power_change_is_the_interval_of_the_power():
+    from validation.shading import power_change
+
+    x, delta = np.array([0.0, 1e-3, 0.5, 0.9]), 1e-6
+    for k in (0.03, 0.5, 1.0, 40.0):
+        grid = np.linspace(-delta, delta, 2001)
+        truth = np.max(np.abs(np.maximum(x[:, None] + grid, 0) ** k - np.maximum(x[:, None], 0) ** k), axis=1)
+        np.testing.assert_allclose(power_change(x, np.full(4, delta), k), truth, rtol=1e-6, atol=1e-300)
+
+
+def _stripe_scene(band_offset):
+    """One sphere striped along +Y (count 4, so band edges at n.axis = -0.5, 0, 0.5), the middle pixel's normal
+    at ``n.axis = band_offset`` (the edge at 0 plus that), lit from the camera."""
+    from reference import scene_from_dict
+
+    return scene_from_dict({
+        "camera": {"resolution": [1, 1]},
+        "spheres": [{"center": [0.0, float(-band_offset), 5.0], "radius": 1.0,
+                     "albedo": {"pattern": "stripes", "axis": [0, 1, 0], "count": 4, "low": 0.2, "high": 0.9}}],
+        "lights": [{"direction": [0.0, 0.0, -1.0]}]}, "<test>")
+
+
+@pytest.mark.validation
+def test_a_stripe_edge_is_explained_within_the_normal_bound_only(mi, chosen_variant):
+    """A pixel whose band position is within ``count/2 (a_n + e_n + K u)`` of an edge, with the whole albedo step as
+    its error, is a stripe edge (code 4); the same error three times that far from the edge is unexplained (a
+    reach ten times wider would explain it)."""
+    from reference import render
+    from validation import shading
+    from validation.bounds import SAFETY_FACTOR, Roundoff, margins
+    from validation.rays import primary_rays
+
+    variant = chosen_variant[0]
+
+    def case(offset):
+        scene = shading.comparable(_stripe_scene(offset))
+        roundoff = Roundoff.of(variant, scene.render.precision)
+        ours = render(scene, outputs=("image", "normal", "sphere"))
+        discrepancy = shading.Discrepancy(ours.sphere, ours.sphere, np.zeros(ours.sphere.shape))
+        a_n, e_n = shading.normal_spread(scene, roundoff, margins(scene, primary_rays(scene), roundoff),
+                                         discrepancy, ours.normal)
+        reach = 4 / 2 * (a_n[0, 0] + e_n[0, 0] + SAFETY_FACTOR * roundoff.storage)
+        band = (float(ours.normal[0, 0, 1]) + 1) / 2 * 4  # the camera's +Y is the world's: no rotation
+        error = np.full(ours.image.shape, 0.7 * float(ours.image[0, 0, 0]) / 0.9)  # the step from high to low
+        codes = shading.explain(scene, variant, error, np.zeros(ours.image.shape), discrepancy).codes
+        return int(codes[0, 0]), abs(band - 2), float(reach)
+
+    code, distance, reach = case(0.0)
+    assert code == 4 and distance <= reach
+    code, distance, _ = case(1.5 * reach)  # n.axis = 1.5 reach: the band 3 reaches from its edge
+    assert code == -1 and 2.5 * reach <= distance <= 3.5 * reach, (distance, reach)
