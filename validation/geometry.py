@@ -46,7 +46,7 @@ from .bounds import SAFETY_FACTOR, Margins, Roundoff, at_sphere, camera_ray_boun
 from .mitsuba_scene import NEAR_CLIP, load_dict, scene_extent, to_mitsuba_dict
 from .mitsuba_trace import sensor_rays, trace_front
 from .mutants import MUTANTS, NOT_SEEN, cell, matrix_markdown, mutated, our_scene, rejected_text
-from .rays import contains_camera, primary_rays
+from .rays import contains_camera, primary_rays, render_ours
 from .records import FLAG, NUMBER, OBJECT, TEXT, Field, Schema, write_text
 from .report_pictures import Pictures, explained_text, write_index
 from .runner import RUN_FIELDS, run_checks
@@ -211,7 +211,7 @@ def check_scene(scene: Scene, variant: str, reason: str = "", *, mitsuba_side: S
     rays = primary_rays(scene)
     marg = margins(scene, rays, roundoff)
     inside = contains_camera(scene)
-    ours = render(scene, outputs=("z", "sphere", "normal"))
+    ours = render_ours(scene, ("z", "sphere", "normal"))
 
     theirs_scene = scene if mitsuba_side is None else mitsuba_side
     mi_scene = load_dict(to_mitsuba_dict(theirs_scene, attribution.geometry(theirs_scene)))

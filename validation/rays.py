@@ -12,9 +12,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from reference import render
 from reference.camera import ray_slopes, world_from_camera_rotation
 from reference.equations.lights import toward_light
 from reference.post import flip
+from reference.result import OUTPUTS, RenderResult
 from reference.scene import Scene
 
 
@@ -53,3 +55,16 @@ def toward_light_rows(light, points: np.ndarray) -> tuple[np.ndarray, np.ndarray
     w_light, distance = toward_light(light.direction, light.position, tuple(points.T))
     return (np.stack(np.broadcast_arrays(*w_light, points[:, 0]), axis=-1)[:, :3],
             np.broadcast_to(np.asarray(distance, points.dtype), points.shape[:1]))
+
+
+def render_ours(scene: Scene, outputs: tuple[str, ...]) -> RenderResult:
+    """Our render of ``scene`` for a comparison, with ``outputs`` (every output where the backend is drjit).
+
+    The drjit backend compiles its outputs into the kernel, as it does the
+    resolution, precision and sample count (a kernel compile is most of a
+    small scene's check), so asking every comparison of a scene for every
+    output leaves one kernel per scene shape, shared with the backends check's
+    full render; the NumPy backend computes only what is asked. The values
+    compared are the same either way.
+    """
+    return render(scene, outputs=OUTPUTS if scene.render.backend == "drjit" else outputs)

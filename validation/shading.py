@@ -72,7 +72,7 @@ from .mitsuba_scene import NEAR_CLIP, load_dict, scene_extent, to_mitsuba_dict
 from .mitsuba_trace import trace_front
 from .mutants import MUTANTS, NOT_SEEN, cell, matrix_markdown, mutated, our_scene, rejected_text
 from .perceptual import perceptual
-from .rays import contains_camera, primary_rays, toward_light_rows
+from .rays import contains_camera, primary_rays, render_ours, toward_light_rows
 from .records import FLAG, LIST, NUMBER, OBJECT, TEXT, Field, Schema, write_text
 from .report_pictures import Pictures, explained_text, write_index
 from .runner import RUN_FIELDS, run_checks
@@ -398,7 +398,7 @@ def bound_parts(scene: Scene, variant: str, image: np.ndarray,
     marg = margins(scene, rays, roundoff)
     index = np.where(hit, sphere, 0)
     # the measured angle and gap count only up to their own computed bounds (the geometry check's E_n, E_t)
-    ours = render(scene, outputs=("z", "normal"))
+    ours = render_ours(scene, ("z", "normal"))
     a_n, e_n = (part[hit] for part in normal_spread(scene, roundoff, marg, discrepancy, ours.normal))
     gap = np.minimum(gap[hit], np.nan_to_num(at_sphere(marg.e_t, index)[hit], nan=0.0))
     lit = lit_cosines(scene, ours.z, ours.normal, hit)
@@ -437,7 +437,7 @@ def normal_discrepancy(scene: Scene, mitsuba_side: Scene | None = None, hits=Non
     ``mitsuba_side``: the scene Mitsuba is given, if not ``scene`` (negative controls);
     ``hits``: its :func:`mitsuba_hits`, if already traced.
     """
-    ours = render(scene, outputs=("z", "sphere", "normal"))
+    ours = render_ours(scene, ("z", "sphere", "normal"))
     if not scene.spheres:
         return Discrepancy(ours.sphere, ours.sphere, np.zeros(ours.sphere.shape))
     hits = mitsuba_hits(scene if mitsuba_side is None else mitsuba_side) if hits is None else hits
@@ -529,7 +529,7 @@ def explain(scene: Scene, variant: str, error: np.ndarray, bound: np.ndarray,
     roundoff = Roundoff.of(variant, scene.render.precision)
     rays = primary_rays(scene)
     marg = margins(scene, rays, roundoff)
-    ours = render(scene, outputs=("z", "sphere", "normal"))
+    ours = render_ours(scene, ("z", "sphere", "normal"))
     hit = ours.sphere >= 0
     index = np.where(hit, ours.sphere, 0)
     t_visible = np.where(hit, ours.z * rays.length, np.inf)
@@ -752,9 +752,9 @@ def check_scene(scene: Scene, variant: str, reason: str = "", *, max_spp: int = 
     centres_declaration, z_declaration = attribution.pixel_centres(scene), attribution.ztest(scene)
     forced = forces_shadows(z_declaration)
     base, z_base = comparable(scene), comparable(scene, 1, forced)
-    ours = z_centres = render(base, outputs=("image",)).image  # z_centres: the z-test scene's, at pixel centres
+    ours = z_centres = render_ours(base, ("image",)).image  # z_centres: the z-test scene's, at pixel centres
     if forced and not scene.render.shadows:
-        z_centres = render(z_base, outputs=("image",)).image
+        z_centres = render_ours(z_base, ("image",)).image
         shadows_changed = int(np.count_nonzero(np.any(z_centres != ours, axis=-1)))
     else:
         shadows_changed = 0  # the scene's own shadows are compared

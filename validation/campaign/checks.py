@@ -46,7 +46,7 @@ from reference.errors import SceneError
 from reference.scene import Scene, check_range
 
 from ..bounds import UNIT_ROUNDOFF, Roundoff, margins
-from ..rays import contains_camera, primary_rays
+from ..rays import contains_camera, primary_rays, render_ours
 from ..report_pictures import Pictures
 
 PASS, FAIL, NOT_TESTED, CRASH = "pass", "fail", "not tested", "crash"
@@ -306,7 +306,7 @@ def shading(ours: Scene, theirs: Scene, variant: str) -> Outcome:
     if why:
         return Outcome(NOT_TESTED, why)
     base, theirs_base = comparable(ours), comparable(theirs)
-    image = render(base, outputs=("image",)).image
+    image = render_ours(base, ("image",)).image
     mitsuba = render_centres(theirs_base)
     compared = compare_centres(base, variant, image, mitsuba, mitsuba_side=theirs_base if theirs_base != base else None)
     codes = compared.explanation.codes
