@@ -321,11 +321,12 @@ def normal_spread(scene: Scene, roundoff: Roundoff, marg, discrepancy: Discrepan
 @dataclass(frozen=True)
 class LitCosines:
     """At the pixels of a mask, in world space: ``t`` (distance along the ray), the hit ``point`` (P, 3), and
-    per light ``cosine`` (``n.l``), ``v_r`` (``v.R``, ``R = 2 (n.l) n - l``) and the light's ``distance``
-    (``inf``: directional), each (P,)."""
+    ``n_v`` (``n.v``, ``v`` toward the camera), and per light ``cosine`` (``n.l``), ``v_r`` (``v.R``,
+    ``R = 2 (n.l) n - l``) and the light's ``distance`` (``inf``: directional), each (P,)."""
 
     t: np.ndarray
     point: np.ndarray
+    n_v: np.ndarray
     cosine: list
     v_r: list
     distance: list
@@ -346,7 +347,7 @@ def lit_cosines(scene: Scene, z: np.ndarray, normal: np.ndarray, hit: np.ndarray
         cosines.append(cosine)
         v_rs.append(np.einsum("ij,ij->i", view, 2 * cosine[:, None] * n_world - w_light))
         distances.append(d)
-    return LitCosines(t, point, cosines, v_rs, distances)
+    return LitCosines(t, point, np.einsum("ij,ij->i", n_world, view), cosines, v_rs, distances)
 
 
 def bound_parts(scene: Scene, variant: str, image: np.ndarray,
@@ -370,13 +371,13 @@ def bound_parts(scene: Scene, variant: str, image: np.ndarray,
     (e_P + E_cam t)/d``, ``e_P`` the measured gap between the two hits along
     the ray, counted up to its bound ``E_t``, and ``E_cam t`` the camera rays'
     angle at the hit's distance (a light near the surface turns fastest).
-    So ``n.l`` moves by up to ``a_n + e_n + a_l`` and ``v.R`` (``R = 2 (n.l) n
-    - l``: turning ``n`` by ``a`` turns ``R`` by ``2 a``, scaling it by ``1 -
-    e`` moves ``R`` by ``4 e``) by up to ``2 a_n + 4 e_n + a_l``; the pixel by
-    up to::
+    So ``n.l`` moves by up to ``a_n + e_n |n.l| + a_l`` and ``v.R = 2 (n.l)(n.v)
+    - l.v`` (turning ``n`` by ``a`` turns ``R`` by ``2 a``; scaling it by ``1 -
+    e`` scales ``2 (n.l)(n.v)`` by ``(1 - e)^2``) by up to ``2 a_n + 4 e_n
+    |n.l| |n.v| + a_l``, to first order; the pixel by up to::
 
-        sum_lights A (lambert power_change(n.l, a_n + e_n + a_l, 1)
-                      + specular power_change(v.R, 2 a_n + 4 e_n + a_l, k))
+        sum_lights A (lambert power_change(n.l, a_n + e_n |n.l| + a_l, 1)
+                      + specular power_change(v.R, 2 a_n + 4 e_n |n.l| |n.v| + a_l, k))
 
     with ``A`` the sphere's largest albedo times the light's colour and the
     dynamic-range scale (as in :func:`sphere_weights`): :func:`power_change` is the change of
@@ -412,8 +413,9 @@ def bound_parts(scene: Scene, variant: str, image: np.ndarray,
         if light.position is not None:
             reach = np.linalg.norm(light.position) + np.linalg.norm(lit.point, axis=-1)
             a_l = a_l + (K * u * reach + e_point) / d
-        spread = (lambert * power_change(cosine, a_n + e_n + a_l, 1.0)[:, None]
-                  + specular * power_change(v_r, 2 * a_n + 4 * e_n + a_l, k)[:, None])
+        length = e_n * np.abs(cosine)  # n scaled by 1 - e scales n.l by it, and 2 (n.l)(n.v) by (1 - e)^2
+        spread = (lambert * power_change(cosine, a_n + length + a_l, 1.0)[:, None]
+                  + specular * power_change(v_r, 2 * a_n + 4 * length * np.abs(lit.n_v) + a_l, k)[:, None])
         geometric[hit] += albedo * np.asarray(light.rgb) * scale * spread
     return arithmetic, geometric
 
