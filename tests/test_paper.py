@@ -224,10 +224,11 @@ def test_generating_from_the_fixtures_writes_every_include_and_an_expanded_paper
 #: What the generated files must say about the fixtures, worked out from the fixtures by hand.
 EXPECTED = [
     # cells "comparison 2 / comparison 3"; "–": comparison 2 cannot see a camera inside a sphere or the near clip
-    ("geometry.md", "| `synthetic_a` | 4096 | 3 | 1 | 5 | 3 / 1 | 1 / 0 | – / 4 | – / 0 | 0 / 0 | 0 | 1.25e-7 | 0.0021 "
+    ("geometry.md", "| `synthetic_a` | 4096 | 3 | 1 | 5 | 3 / 1 | 1 / 0 | – / 4 | – / 0 | 0 / 0 | 0 / 0 | 0 | 1.25e-7 | 0.0021 "
                     "| 3.50e-6 | 0.42 | yes |"),
-    ("geometry.md", "| `synthetic_b` | 2048 | 0 | 0 | 2 | 0 / 2 | 0 / 0 | – / 0 | – / 0 | 0 / 0 | 0 |"),
-    ("geometry.md", "| Image diff. | Silhouette | Tie | Camera inside sphere | Near clip | Unexplained | Beyond bound |"),
+    ("geometry.md", "| `synthetic_b` | 2048 | 0 | 0 | 2 | 0 / 2 | 0 / 0 | – / 0 | – / 0 | 0 / 0 | 0 / 0 | 0 |"),
+    ("geometry.md", "| Image diff. | Silhouette | Tie | Camera inside sphere | Near clip | Camera on surface | Unexplained "
+                    "| Beyond bound |"),
     ("geometry.md", "(`llvm_ad_rgb`)"),
     ("shading.md", "| `synthetic_b` | 1.00e-6 | 1.00e-9 | 2 (0 / 0 / 0) | 2 | 1.00e-6 | 1024 | 95.00 % (99.00 %) "
                    "| 0.85 % | no | n/a | 0.002 | 4 |"),
@@ -381,7 +382,7 @@ def broken_fixtures(tmp_path, part, change):
      "geometry.json: scenes[synthetic_a].pixels: must be a number, got 'many'"),
     ("geometry", lambda d: d[0]["explained"].update({"camera inside sphere": 2}),
      "geometry.json: scenes[synthetic_a].explained.camera inside sphere: not a reason of this comparison "
-     "(silhouette, tie)"),
+     "(silhouette, tie, camera on surface)"),
     ("geometry", lambda d: d[1]["image_explained"].update(silhouette=1.5),
      "geometry.json: scenes[synthetic_b].image_explained.silhouette: must be a whole number of pixels, got 1.5"),
     ("geometry", lambda d: d[1].pop("image_explained"),
