@@ -12,7 +12,7 @@ library, in this order, and sets that variable before ``drjit`` is imported:
 3. else the system's (whatever Dr.Jit finds).
 
 The drjit backend (:mod:`reference.drjit_backend`) and the Mitsuba validation
-(:mod:`validation.variant`) both call it; nothing here imports ``drjit``. So does
+(:mod:`validation.mitsuba.variant`) both call it; nothing here imports ``drjit``. So does
 the start-up hook the project installs into its environment
 (``startup/_raycast_reference_libllvm.py``, imported by
 ``raycast_reference_libllvm.pth``), on the first import of ``drjit`` or

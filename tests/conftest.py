@@ -10,14 +10,14 @@ def pytest_configure(config):
     """Choose the libLLVM before any test imports drjit, which loads it on import (reference.libllvm).
 
     A fallback of Mitsuba to ``scalar_spectral`` is an error here: the spectral tests need a JIT variant to
-    finish in time, so they fail with the probe's reason (validation.variant.SlowFallbackWarning). Any other
+    finish in time, so they fail with the probe's reason (validation.mitsuba.variant.SlowFallbackWarning). Any other
     fallback from a JIT variant is a warning, in the summary that ``-q`` shows.
     """
     from reference.libllvm import prepare_libllvm
 
     prepare_libllvm()
-    config.addinivalue_line("filterwarnings", "always::validation.variant.FallbackWarning")
-    config.addinivalue_line("filterwarnings", "error::validation.variant.SlowFallbackWarning")  # takes precedence
+    config.addinivalue_line("filterwarnings", "always::validation.mitsuba.variant.FallbackWarning")
+    config.addinivalue_line("filterwarnings", "error::validation.mitsuba.variant.SlowFallbackWarning")  # takes precedence
 
 
 def pytest_report_header(config):

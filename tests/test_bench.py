@@ -64,7 +64,7 @@ def test_time_call_times_a_long_call_once(monkeypatch):
 @pytest.mark.validation
 def test_time_call_reports_the_llvm_compile_of_the_first_call_only():
     mi = pytest.importorskip("mitsuba", reason="mitsuba cannot be imported")
-    from validation.variant import probe
+    from validation.mitsuba.variant import probe
 
     works, why, _ = probe("llvm_ad_rgb")
     if not works:
@@ -289,8 +289,8 @@ def test_ray_counts_follow_their_rules():
 def test_the_equal_work_row_renders_the_references_image():
     """Mitsuba's all_lights at pixel centres and our render of Fig 1 with shadows: the same image."""
     pytest.importorskip("mitsuba", reason="mitsuba cannot be imported")
-    from validation.mitsuba_render import load_direct, render_loaded
-    from validation.variant import choose_variant, use_variant
+    from validation.mitsuba.render import load_direct, render_loaded
+    from validation.mitsuba.variant import choose_variant, use_variant
 
     use_variant(choose_variant()[0])
     scene = bench.with_resolution(reference.load_scene(bench.fig1_path()), 64)

@@ -154,7 +154,7 @@ def test_campaign_cli_runs_resumes_and_writes_its_report(tmp_path):
 def test_a_lambert_weight_above_one_is_compared_against_mitsuba():
     # found by the campaign: Mitsuba's diffuse refuses a reflectance albedo * lambert above 1 (a RuntimeError)
     pytest.importorskip("mitsuba")
-    from validation.variant import choose_variant, use_variant
+    from validation.mitsuba.variant import choose_variant, use_variant
 
     variant = choose_variant()[0]
     use_variant(variant)

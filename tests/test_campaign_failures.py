@@ -5,7 +5,7 @@ failing, shrunk (docs/campaign.md). Every one failed its check on the code that 
 derived as the others are (``docs/validation.md``):
 
 - a camera on, or within rounding of, a sphere's surface (geometry and shading): a root within its own ``E_t`` of
-  the ray's start (:meth:`validation.bounds.Margins.at_start`), and :func:`validation.mitsuba_trace.trace_front`'s
+  the ray's start (:meth:`validation.bounds.Margins.at_start`), and :func:`validation.mitsuba.trace.trace_front`'s
   step past a back face made relative (an absolute ``1e-4`` jumped over whole spheres of a small scene);
 - the shading bound's light direction toward a point light near the surface, the length of the report's
   unnormalised normal, the specular power's change near ``v.R = 0`` where ``k < 1``

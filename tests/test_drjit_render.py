@@ -262,9 +262,9 @@ def test_gradients_match_mitsuba_ad():
     # through Mitsuba's own code. Its image carries no dynamic-range scale (an image operation).
     pytest.importorskip("mitsuba", reason="mitsuba is not installed")
     from reference.dynamic_range import dynamic_range_scale
-    from validation import all_lights
-    from validation.mitsuba_scene import to_mitsuba_dict
-    from validation.variant import available_variants, use_variant
+    from validation.mitsuba import all_lights
+    from validation.mitsuba.scene import to_mitsuba_dict
+    from validation.mitsuba.variant import available_variants, use_variant
 
     if "llvm_ad_rgb" not in available_variants(("llvm_ad_rgb",), "test"):
         pytest.skip("llvm_ad_rgb does not run here")

@@ -351,7 +351,7 @@ def test_a_manifest_number_beyond_range_is_an_unreadable_manifest(tmp_path, numb
 
 
 def test_a_cuda_variant_without_cuda_is_one_line():
-    from validation.variant import built_variants, use_variant
+    from validation.mitsuba.variant import built_variants, use_variant
 
     if "cuda_ad_rgb" not in built_variants():
         pytest.skip("this Mitsuba build has no cuda_ad_rgb")

@@ -90,7 +90,7 @@ def test_a_tiny_sphere_validates_without_mitsubas_log_lines(tmp_path, capfd):
 @pytest.fixture(scope="module")
 def spectral_variant():
     from validation import spectral
-    from validation.variant import choose_variant, use_variant
+    from validation.mitsuba.variant import choose_variant, use_variant
 
     variant, _ = choose_variant(None, spectral.SPECTRAL_VARIANTS)
     use_variant(variant)

@@ -9,7 +9,7 @@ Each test holds an exact property the bug breaks, on the smallest scene that sho
 - the footprint box keeps its spare index (``reference/culling.py``: a pixel exactly on a footprint's upper edge,
   a tangent ray, is not lost with culling on).
 
-The Mitsuba stripes plugin's pole clamp (``validation/stripes_texture.py``) is guarded beside its other checks,
+The Mitsuba stripes plugin's pole clamp (``validation/mitsuba/stripes_texture.py``) is guarded beside its other checks,
 in ``tests/test_validation_shading.py``.
 """
 

@@ -67,7 +67,7 @@ CLAIMS = {
     ("docs", "**Shading** (`validation/shading.py`), before post steps and with each scene's own shadow"):
         lambda rows: "the scene’s own" in rows["pixel centres"]["shadows"]
         and rows["z-test"]["shadows"].count("on (") == 1,
-    ("docs", "(1) at pixel centres, every light summed by our `validation/all_lights.py`"):
+    ("docs", "(1) at pixel centres, every light summed by our `validation/mitsuba/all_lights.py`"):
         lambda rows: share(rows, "pixel centres", "integrator", "all_lights")[0] == rows["pixel centres"]["scenes"]
         and all(dict(attribution.pixel_centres(scene).options)["shadows"] == scene.render.shadows
                 for scene in (load_scene(p) for p in FIGURE_SCENES)),
@@ -152,7 +152,7 @@ PARTS = {value for value in vars(attribution).values() if isinstance(value, attr
 def test_each_checks_mitsuba_scene_holds_exactly_its_declared_parts(chosen_variant, mi, check):
     """The plugins in the scene dictionary a check builds are the parts its declaration names, no more, no less."""
     require_mitsuba()
-    from validation.mitsuba_scene import to_mitsuba_dict
+    from validation.mitsuba.scene import to_mitsuba_dict
 
     names = {part.name for part in PARTS} - {attribution.CONSTANT.name}  # rgb: the weights and lights are rgb too
     for path in generate.scene_files(generate.VALIDATION_SCENES):
@@ -170,7 +170,8 @@ def test_each_checks_mitsuba_scene_holds_exactly_its_declared_parts(chosen_varia
 @pytest.mark.validation
 def test_the_shading_check_records_and_renders_its_declarations(chosen_variant, mi, monkeypatch):
     """check_scene builds Mitsuba's scenes from the pixel-centre and z-test declarations, and records them."""
-    from validation import mitsuba_render, shading
+    from validation import shading
+    from validation.mitsuba import render as mitsuba_render
 
     built = []
     original = mitsuba_render.to_mitsuba_dict

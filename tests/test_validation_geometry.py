@@ -19,11 +19,12 @@ from validation_fixtures import (EXTRA_SCENES, FIGURE_SCENES, GEOMETRY_SCENES, c
 pytestmark = pytest.mark.validation
 require_mitsuba()
 
-from validation import geometry, mitsuba_trace  # noqa: E402
+from validation import geometry  # noqa: E402
+from validation.mitsuba import trace as mitsuba_trace
 from validation.bounds import SAFETY_FACTOR, UNIT_ROUNDOFF  # noqa: E402
-from validation.mitsuba_scene import fov_degrees, to_mitsuba_dict  # noqa: E402
+from validation.mitsuba.scene import fov_degrees, to_mitsuba_dict  # noqa: E402
 from validation.rays import primary_rays  # noqa: E402
-from validation.variant import choose_variant, use_variant  # noqa: E402
+from validation.mitsuba.variant import choose_variant, use_variant  # noqa: E402
 
 
 def _sensor(mi, **params):

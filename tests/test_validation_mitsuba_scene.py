@@ -10,7 +10,7 @@ from validation_fixtures import chosen_variant, mi, plugin_types, require_mitsub
 pytestmark = pytest.mark.validation
 require_mitsuba()
 
-from validation import mitsuba_scene, phong_bsdf, point_no_falloff, stripes_texture  # noqa: E402
+from validation.mitsuba import scene as mitsuba_scene, phong_bsdf, point_no_falloff, stripes_texture  # noqa: E402
 
 
 

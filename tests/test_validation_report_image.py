@@ -14,7 +14,7 @@ pytestmark = pytest.mark.validation
 require_mitsuba()
 
 from validation import attribution, shading  # noqa: E402
-from validation.mitsuba_render import render_centres  # noqa: E402
+from validation.mitsuba.render import render_centres  # noqa: E402
 
 
 def _rim_lit():
@@ -50,7 +50,7 @@ def test_the_ztest_keeps_direct_only_where_forced_shadows_change_no_pixel(mi, ch
 
 
 def test_all_lights_steps_over_back_faces_as_trace_front_does():
-    from validation import all_lights, mitsuba_trace
+    from validation.mitsuba import all_lights, trace as mitsuba_trace
 
     assert all_lights.STEP == mitsuba_trace.STEP
     inside = scene_from_dict({"spheres": [{"center": [0, 0, 0.5], "radius": 3}, {"center": [0, 0, 2], "radius": 0.5}],

@@ -20,10 +20,11 @@ from validation_fixtures import (EXTRA_SCENES, FIGURE_SCENES, SHADING_SCENES, ch
 pytestmark = pytest.mark.validation
 require_mitsuba()
 
-from validation import all_lights, mitsuba_render, phong_bsdf, point_no_falloff, shading, stripes_texture  # noqa: E402
-from validation.mitsuba_scene import register_plugins, to_mitsuba_dict  # noqa: E402
+from validation import shading  # noqa: E402
+from validation.mitsuba import all_lights, render as mitsuba_render, phong_bsdf, point_no_falloff, stripes_texture  # noqa: E402
+from validation.mitsuba.scene import register_plugins, to_mitsuba_dict  # noqa: E402
 from validation.runner import exit_status  # noqa: E402
-from validation.variant import use_variant  # noqa: E402
+from validation.mitsuba.variant import use_variant  # noqa: E402
 
 #: Pixel-centre agreement of a one-sphere scene rendered in float32 by Mitsuba.
 FLOAT32_RENDER = 1e-5

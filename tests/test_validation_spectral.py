@@ -18,7 +18,7 @@ pytestmark = pytest.mark.validation
 require_mitsuba()
 
 from validation import spectral  # noqa: E402
-from validation.variant import choose_variant, use_variant  # noqa: E402
+from validation.mitsuba.variant import choose_variant, use_variant  # noqa: E402
 
 #: Test resolution: the longer image side, in pixels.
 SIDE = 32

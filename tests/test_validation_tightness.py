@@ -44,7 +44,7 @@ def test_the_pixel_centre_bound_is_reached_by_each_of_its_parts(mi, chosen_varia
     geometric part x 10, 0.03: both fail here."""
     require_mitsuba()
     from validation import shading
-    from validation.mitsuba_render import render_centres
+    from validation.mitsuba.render import render_centres
 
     scene = shading.comparable(load_scene(POLE))
     ours = render(scene, outputs=("image",)).image

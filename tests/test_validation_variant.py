@@ -1,4 +1,4 @@
-"""The variant and libLLVM choice (validation.variant): a probe that renders, a fallback that says why.
+"""The variant and libLLVM choice (validation.mitsuba.variant): a probe that renders, a fallback that says why.
 
 The probe renders in a subprocess; these tests run it, and the commands, in
 subprocesses too, with ``DRJIT_LIBLLVM_PATH`` set to libraries that fail:
@@ -21,9 +21,9 @@ from validation_fixtures import ROOT, chosen_variant, require_mitsuba  # noqa: F
 
 require_mitsuba()
 
-from validation import probe as probe_module  # noqa: E402
+from validation.mitsuba import probe as probe_module  # noqa: E402
 from reference.libllvm import LIBLLVM_VARIABLE, environment_libllvm  # noqa: E402
-from validation.variant import PREFERRED, loaded_libllvm  # noqa: E402
+from validation.mitsuba.variant import PREFERRED, loaded_libllvm  # noqa: E402
 
 pytestmark = pytest.mark.validation
 
@@ -47,9 +47,9 @@ def run_python(code: str, libllvm: str | None) -> subprocess.CompletedProcess:
                           cwd=ROOT, timeout=600)
 
 
-CHOOSE = "from validation.variant import choose_variant; print(choose_variant()[0])"
+CHOOSE = "from validation.mitsuba.variant import choose_variant; print(choose_variant()[0])"
 #: The same for raycast spectral's candidates.
-CHOOSE_SPECTRAL = ("from validation.spectral import SPECTRAL_VARIANTS; from validation.variant import choose_variant; "
+CHOOSE_SPECTRAL = ("from validation.spectral import SPECTRAL_VARIANTS; from validation.mitsuba.variant import choose_variant; "
                    "print(choose_variant(None, SPECTRAL_VARIANTS)[0])")
 
 
@@ -102,8 +102,8 @@ def test_the_stock_libllvm_15_renders_nothing_and_falls_back():
 
 
 def probe_with(libllvm: str | None) -> tuple[bool, str, dict]:
-    """:func:`validation.variant.probe` of ``llvm_ad_rgb`` in a process whose ``DRJIT_LIBLLVM_PATH`` is ``libllvm``."""
-    code = "import json; from validation.variant import probe; print(json.dumps(probe('llvm_ad_rgb')))"
+    """:func:`validation.mitsuba.variant.probe` of ``llvm_ad_rgb`` in a process whose ``DRJIT_LIBLLVM_PATH`` is ``libllvm``."""
+    code = "import json; from validation.mitsuba.variant import probe; print(json.dumps(probe('llvm_ad_rgb')))"
     done = run_python(code, libllvm)
     return tuple(json.loads(done.stdout.strip().splitlines()[-1]))
 
@@ -139,7 +139,7 @@ def test_the_spectral_probe_scene_is_achromatic_with_the_rgb_closed_form():
 def test_the_spectral_probe_renders_in_llvm_ad_spectral():
     if environment_libllvm() is None:
         pytest.skip("this environment brings no libLLVM (no karellen-llvm-core wheel for this platform)")
-    code = "import json; from validation.variant import probe; print(json.dumps(probe('llvm_ad_spectral')))"
+    code = "import json; from validation.mitsuba.variant import probe; print(json.dumps(probe('llvm_ad_spectral')))"
     works, why, libllvm = json.loads(run_python(code, None).stdout.strip().splitlines()[-1])
     assert works, why
     assert int(libllvm["version"].split(".")[0]) >= 17
@@ -149,7 +149,7 @@ def test_the_spectral_probe_renders_in_llvm_ad_spectral():
 
 def test_the_spectral_probe_fails_a_render_two_percent_off_its_closed_form():
     """2 % is 20 times the spectral probe's tolerance (the measured error is 2e-4)."""
-    code = ("from validation import probe\nfrom validation.variant import prepare_libllvm\nprepare_libllvm()\n"
+    code = ("from validation.mitsuba import probe\nfrom validation.mitsuba.variant import prepare_libllvm\nprepare_libllvm()\n"
             "probe.closed_form = (lambda f: lambda scene: [1.02 * t for t in f(scene)])(probe.closed_form)\n"
             "print(repr(probe.check('llvm_ad_spectral')))")
     done = run_python(code, None)
@@ -161,7 +161,7 @@ def test_the_spectral_probe_fails_a_render_two_percent_off_its_closed_form():
 
 
 def _failing_probes(monkeypatch):
-    from validation import variant
+    from validation.mitsuba import variant
 
     monkeypatch.setattr(variant, "built_variants", lambda: ("scalar_rgb", "llvm_ad_rgb", "scalar_spectral",
                                                              "llvm_ad_spectral"))

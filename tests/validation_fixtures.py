@@ -40,9 +40,9 @@ def small(path: Path, side: int = TEST_SIDE):
 
 @pytest.fixture(scope="session")
 def chosen_variant():
-    """The variant :func:`validation.variant.choose_variant` picks here, and why."""
+    """The variant :func:`validation.mitsuba.variant.choose_variant` picks here, and why."""
     require_mitsuba()
-    from validation.variant import choose_variant
+    from validation.mitsuba.variant import choose_variant
 
     return choose_variant()
 
@@ -50,7 +50,7 @@ def chosen_variant():
 @pytest.fixture
 def mi(chosen_variant):
     """Mitsuba, set to the chosen variant (tests that switch variants get it back)."""
-    from validation.variant import use_variant
+    from validation.mitsuba.variant import use_variant
 
     return use_variant(chosen_variant[0])
 

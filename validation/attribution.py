@@ -6,7 +6,7 @@ scene, a :class:`Declaration`: for each component of :data:`COMPONENTS` (sensor,
 intersection, emitters, BSDFs, textures, integrator, the scaling applied
 afterwards) the :class:`Part` that computes it, Mitsuba's built-in plugin or
 one of ours. The declaration is what the check builds its Mitsuba scene from
-(:func:`validation.mitsuba_scene.to_mitsuba_dict` takes it): the integrator,
+(:func:`validation.mitsuba.scene.to_mitsuba_dict` takes it): the integrator,
 whether the scene's spheres are shaded at all, how shadows are set, and, per
 sphere and light, the plugin :func:`bsdf_of`, :func:`texture_of`,
 :func:`emitter_of` and :func:`ambient_of` choose. :func:`uses` lists the parts
@@ -48,7 +48,7 @@ class Part:
         return self.owner if self.owner == NONE else f"{self.owner} `{self.name}`"
 
 
-#: The translation's parts, per sphere and light (validation/mitsuba_scene.py builds each from its name).
+#: The translation's parts, per sphere and light (validation/mitsuba/scene.py builds each from its name).
 PERSPECTIVE = Part(MITSUBA, "perspective")
 SPHERE = Part(MITSUBA, "sphere")
 DIRECTIONAL = Part(MITSUBA, "directional")

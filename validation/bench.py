@@ -71,13 +71,14 @@ from reference import render
 from reference.scene import Light
 from reference.scenefile import load_scene
 
-from . import all_lights, attribution, fused_limit
+from . import attribution, fused_limit
+from .mitsuba import all_lights
 from .many_spheres import clustered_field, deep_field, sphere_field
 from .measure import describe, environment_relative, machine, time_call
-from .mitsuba_render import load_direct, render_loaded
+from .mitsuba.render import load_direct, render_loaded
 from .records import FLAG, LIST, NUMBER, OBJECT, TEXT, Field, Schema, check_writable, markdown_table, write_json
 from .timing import timed
-from .variant import available_variants, loaded_libllvm, use_variant
+from .mitsuba.variant import available_variants, loaded_libllvm, use_variant
 
 #: The project's root (where ``figures/`` lives).
 ROOT = Path(__file__).resolve().parents[1]

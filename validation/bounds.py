@@ -95,7 +95,7 @@ class Margins:
         """Per sphere and pixel (spheres, N, M), whether a root lies within ``E_t`` of the ray's start.
 
         A ray starts at ``t = start`` (0: at the camera; Mitsuba's primary
-        rays start on its near clip, :data:`validation.mitsuba_scene.NEAR_CLIP`),
+        rays start on its near clip, :data:`validation.mitsuba.scene.NEAR_CLIP`),
         and a root before it is not seen: the report culls ``z < 0`` ("we're
         either inside the sphere or behind it"), Mitsuba's sphere takes the far
         root where the near one is below the ray's start. A closer root ``t``

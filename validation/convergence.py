@@ -49,10 +49,10 @@ from reference.scenefile import load_scene
 
 from .measure import describe, environment_relative, machine, time_call
 from .metrics import RELATIVE_MSE_EPSILON, errors
-from .mitsuba_render import mitsuba_renderer
+from .mitsuba.render import mitsuba_renderer
 from .records import (FLAG, LIST, NUMBER, OBJECT, TEXT, Field, Schema, check_writable, markdown_table, write_json,
                       write_text)
-from .variant import available_variants, loaded_libllvm
+from .mitsuba.variant import available_variants, loaded_libllvm
 
 #: ``S`` of the ground truth: ``S x S`` stratified points per pixel, float64.
 GROUND_TRUTH_SAMPLES = 64

@@ -130,8 +130,8 @@ def mitsuba(scene, target, integrator: str, sampler: str | None, seeds: int, spp
     import drjit as dr
 
     from reference.dynamic_range import dynamic_range_scale
-    from validation.mitsuba_scene import load_dict, sphere_id, to_mitsuba_dict
-    from validation.variant import use_variant
+    from validation.mitsuba.scene import load_dict, sphere_id, to_mitsuba_dict
+    from validation.mitsuba.variant import use_variant
 
     mi = use_variant("llvm_ad_rgb")
     scale = dynamic_range_scale(scene.render, len(scene.lights))

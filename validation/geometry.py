@@ -17,7 +17,7 @@ passes a sphere's silhouette within the rounding error of the hit decision,
 or a tie between two spheres within the rounding error of ``z``, or a sphere
 that contains the camera (the report culls the far root, Mitsuba sees the
 inside wall: comparison 3 only; comparison 2 skips back-facing hits, see
-:func:`validation.mitsuba_trace.trace_front`), or a camera on a sphere's
+:func:`validation.mitsuba.trace.trace_front`), or a camera on a sphere's
 surface within rounding: a root within its ``E_t`` of the ray's start (the
 camera, or Mitsuba's near clip in comparison 3), so that whether the sphere
 is in front is decided by rounding (:meth:`validation.bounds.Margins.at_start`). Any other disagreement, and any ``z`` or normal outside
@@ -43,15 +43,15 @@ from reference.scene import Scene
 
 from . import attribution
 from .bounds import SAFETY_FACTOR, Margins, Roundoff, at_sphere, camera_ray_bound, margins
-from .mitsuba_scene import NEAR_CLIP, load_dict, scene_extent, to_mitsuba_dict
-from .mitsuba_trace import sensor_rays, trace_front
+from .mitsuba.scene import NEAR_CLIP, load_dict, scene_extent, to_mitsuba_dict
+from .mitsuba.trace import sensor_rays, trace_front
 from .mutants import MUTANTS, NOT_SEEN, cell, matrix_markdown, mutated, our_scene, rejected_text
 from .rays import contains_camera, primary_rays, render_ours
 from .records import FLAG, NUMBER, OBJECT, TEXT, Field, Schema, write_text
 from .report_pictures import Pictures, explained_text, write_index
 from .runner import RUN_FIELDS, run_checks
 from .timing import timed
-from .variant import describe_libllvm, loaded_libllvm
+from .mitsuba.variant import describe_libllvm, loaded_libllvm
 
 
 # --- Mitsuba's side ------------------------------------------------------------------------------

@@ -26,7 +26,7 @@ from reference.shareable import scrub_paths
 
 from .records import NUMBER, OBJECT, TEXT, Field, Schema
 from .timing import timed
-from .variant import describe_libllvm, loaded_libllvm
+from .mitsuba.variant import describe_libllvm, loaded_libllvm
 
 #: Repeats after the warm-up call, unless the warm-up call alone took longer than :data:`LONG_CALL`.
 REPEATS = 3

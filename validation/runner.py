@@ -1,7 +1,7 @@
 """Running a ``raycast validate`` check on every scene file: load them all, choose the variant, check each.
 
 Every Markdown file and JSON the checks write names the Mitsuba variant that
-ran and why it was chosen (:func:`validation.variant.choose_variant`). The
+ran and why it was chosen (:func:`validation.mitsuba.variant.choose_variant`). The
 command's exit status says what its verdicts mean (:func:`exit_status`): 0
 every scene passed, 1 a scene failed, :data:`NOT_TESTED` (3) none failed but
 some scene was not tested, so "pass" would claim what no check saw.
@@ -22,13 +22,13 @@ from reference.scenefile import load_scene
 
 from .mutants import unseen_text
 from .records import OBJECT, TEXT, Field, write_json
-from .variant import choose_variant, use_variant
+from .mitsuba.variant import choose_variant, use_variant
 
 #: The fields every per-scene record of a ``raycast validate`` command begins with.
 RUN_FIELDS = (
     Field("variant", TEXT, "the Mitsuba variant that ran"),
-    Field("variant_reason", TEXT, "why that variant was chosen (validation.variant.choose_variant)"),
-    Field("libllvm", OBJECT, "the libLLVM loaded: {path, version} (validation.variant.loaded_libllvm); null if none"),
+    Field("variant_reason", TEXT, "why that variant was chosen (validation.mitsuba.variant.choose_variant)"),
+    Field("libllvm", OBJECT, "the libLLVM loaded: {path, version} (validation.mitsuba.variant.loaded_libllvm); null if none"),
 )
 
 
@@ -85,7 +85,7 @@ def outside_mitsuba(scene) -> str:
     float32 (its sensor refuses it), and a light whose ``pi L`` overflows
     float32. Such a scene is reported as not tested, with this reason.
     """
-    from .mitsuba_scene import NEAR_CLIP, fov_degrees, scene_extent
+    from .mitsuba.scene import NEAR_CLIP, fov_degrees, scene_extent
 
     low, high = MITSUBA_LENGTHS
 

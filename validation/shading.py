@@ -3,7 +3,7 @@
 Two comparisons on every pixel of every scene Mitsuba can express:
 
 1. **deterministic**, at pixel centres (stratified sampler without jitter, box
-   filter, every light summed by :mod:`validation.all_lights`): the absolute
+   filter, every light summed by :mod:`validation.mitsuba.all_lights`): the absolute
    error per channel in linear units before any clipping; a pixel whose error
    exceeds the rounding bound (:func:`deterministic_bound`) is explained only
    where the quantity that decides it is within its own computed bound (the
@@ -11,7 +11,7 @@ Two comparisons on every pixel of every scene Mitsuba can express:
    Mitsuba's ray offsets: :func:`explain`), else it is *unexplained* and fails
    the scene;
 2. **statistical**, over whole pixels: Mitsuba with jittered samples (its
-   built-in ``direct``, or our :mod:`validation.all_lights` where ``direct``
+   built-in ``direct``, or our :mod:`validation.mitsuba.all_lights` where ``direct``
    cannot render the scene's image with the power asked:
    :func:`validation.attribution.ztest`), wrapped in ``moment`` for the per-pixel
    variance, against our render with ``samples = S`` (a pixel-area average),
@@ -29,7 +29,7 @@ Two comparisons on every pixel of every scene Mitsuba can express:
 What is compared is our scene without post steps (image operations after
 the render, not rendering), with its own shadow setting wherever the
 comparison can express it: at pixel centres always (our
-:mod:`validation.all_lights` traces shadow rays only where the scene has
+:mod:`validation.mitsuba.all_lights` traces shadow rays only where the scene has
 shadows, and our BSDF's specular term is the report's, ungated by ``n.l``,
 where it has none); in the z-test where the integrator is ours. Shadows are
 forced on only where the z-test uses Mitsuba's ``direct``, which always traces
@@ -43,10 +43,10 @@ Who computes what is each comparison's declaration
 (:func:`validation.attribution.pixel_centres`, :func:`validation.attribution.ztest`),
 which builds its Mitsuba scene and is recorded per scene (``attribution``):
 Mitsuba's camera, intersection and shadow rays everywhere; its ``diffuse``
-BSDF for Lambert-only spheres, our :mod:`validation.phong_bsdf` (the report's
-formula) for spheres with a specular term; our :mod:`validation.stripes_texture`
-for striped albedo, our :mod:`validation.point_no_falloff` for point lights;
-our :mod:`validation.all_lights` integrator at pixel centres; our
+BSDF for Lambert-only spheres, our :mod:`validation.mitsuba.phong_bsdf` (the report's
+formula) for spheres with a specular term; our :mod:`validation.mitsuba.stripes_texture`
+for striped albedo, our :mod:`validation.mitsuba.point_no_falloff` for point lights;
+our :mod:`validation.mitsuba.all_lights` integrator at pixel centres; our
 dynamic-range scale on Mitsuba's film.
 """
 
@@ -67,9 +67,9 @@ from reference.dynamic_range import dynamic_range_scale
 from . import attribution
 from .bounds import (SAFETY_FACTOR, UNIT_ROUNDOFF, Roundoff, at_sphere, camera_ray_bound, margins,
                      segment_margins)
-from .mitsuba_render import load_direct, render_centres, render_raw
-from .mitsuba_scene import NEAR_CLIP, load_dict, scene_extent, to_mitsuba_dict
-from .mitsuba_trace import trace_front
+from .mitsuba.render import load_direct, render_centres, render_raw
+from .mitsuba.scene import NEAR_CLIP, load_dict, scene_extent, to_mitsuba_dict
+from .mitsuba.trace import trace_front
 from .mutants import MUTANTS, NOT_SEEN, cell, matrix_markdown, mutated, our_scene, rejected_text
 from .perceptual import perceptual
 from .rays import contains_camera, primary_rays, render_ours, toward_light_rows
@@ -77,7 +77,7 @@ from .records import FLAG, LIST, NUMBER, OBJECT, TEXT, Field, Schema, write_text
 from .report_pictures import Pictures, explained_text, write_index
 from .runner import RUN_FIELDS, run_checks
 from .timing import timed
-from .variant import describe_libllvm, loaded_libllvm
+from .mitsuba.variant import describe_libllvm, loaded_libllvm
 from .ztest import (NEGATIVE_CONTROL_SCALE, POWER, REQUIRED_FRACTION, SIGNIFICANCE, TARGET_BIAS, min_detectable_bias,
                     pass_fraction, samples_for_power, sidak_alpha, to_xyz, ztest)
 
@@ -100,8 +100,8 @@ def inexpressible(scene: Scene) -> str:
 
     A camera inside spheres was the one case (the report culls such a sphere,
     Mitsuba sees its inside wall); the declarations now have our
-    :mod:`validation.all_lights` step over those back faces (``front_steps``), as
-    :func:`validation.mitsuba_trace.trace_front` does, so it is compared too.
+    :mod:`validation.mitsuba.all_lights` step over those back faces (``front_steps``), as
+    :func:`validation.mitsuba.trace.trace_front` does, so it is compared too.
     """
     del scene
     return ""
@@ -433,7 +433,7 @@ def normal_discrepancy(scene: Scene, mitsuba_side: Scene | None = None, hits=Non
     """Mitsuba's hits of our pixel-centre rays against ours: see :class:`Discrepancy`.
 
     Mitsuba's normal is that of ``scene.ray_intersect`` on our pixel-centre
-    rays (:func:`validation.mitsuba_trace.trace_front`); where Mitsuba hits
+    rays (:func:`validation.mitsuba.trace.trace_front`); where Mitsuba hits
     another sphere or none (a silhouette or a tie, which :func:`explain`
     decides by the bound of the hit) the angle is 0.
     ``mitsuba_side``: the scene Mitsuba is given, if not ``scene`` (negative controls);
@@ -617,7 +617,7 @@ def compare_centres(scene: Scene, variant: str, ours: np.ndarray, theirs: np.nda
     """Mitsuba's every-light image at pixel centres against ``ours``, each pixel beyond the bound explained or not.
 
     ``scene`` is the comparable scene (:func:`comparable`) and ``ours`` its
-    image; ``theirs`` Mitsuba's image (:func:`validation.mitsuba_render.render_centres`,
+    image; ``theirs`` Mitsuba's image (:func:`validation.mitsuba.render.render_centres`,
     rendered here if not given); ``mitsuba_side``, if given, is what Mitsuba
     renders instead (negative controls: a blocker moved by a pixel must leave
     pixels unexplained); ``hits``, if given, Mitsuba's :func:`mitsuba_hits` of it.
@@ -886,8 +886,8 @@ def write_markdown(folder: Path, results: dict[str, ShadingCheck], variant: str,
         "its rounding bound (`constant_bound`). Beside each largest error, in brackets, the most of its bound an "
         "error within it uses.",
         "Who computes what: `validation/attribution.py` (the table of docs/validation.md and of the paper). Lambert-only spheres "
-        "use Mitsuba's `diffuse` BSDF; spheres with a specular term our BSDF `validation/phong_bsdf.py`, which "
-        "contains the report's formula; pixel centres are rendered by our `validation/all_lights.py`. Compared "
+        "use Mitsuba's `diffuse` BSDF; spheres with a specular term our BSDF `validation/mitsuba/phong_bsdf.py`, which "
+        "contains the report's formula; pixel centres are rendered by our `validation/mitsuba/all_lights.py`. Compared "
         "without post steps, with each scene's own shadows except where the z-test uses Mitsuba's `direct` "
         "(shadows on; chosen only where that changes no pixel). A pixel beyond the bound is explained only by a "
         "quantity within its own bound (`validation/shading.py: explain`).", "",

@@ -9,7 +9,7 @@ shading model:
 - **ours**: :func:`reference.render`, three channels;
 - **spectral**: Mitsuba 3's spectral variant (``llvm_ad_spectral``, else
   ``scalar_spectral``) through the one translation of our scenes,
-  :mod:`validation.mitsuba_scene`, and the project's plugins. Reflectances
+  :mod:`validation.mitsuba.scene`, and the project's plugins. Reflectances
   (``albedo_c lambert_c``, and the weights of the report's BSDF) become the
   smooth spectra of Jakob & Hanika (2019), looked up in Mitsuba's precomputed
   table (``srgb`` texture, ``src/spectra/srgb.cpp``: ``srgb_model_fetch``). A
@@ -26,7 +26,7 @@ Both images are sampled on the same points: ours with ``samples = S`` (an
 ``S x S`` grid of stratum centres per pixel), Mitsuba's with the ``stratified``
 sampler without jitter and ``S²`` samples (the same centres, each with its own
 stratified wavelength sample), every light summed at each point
-(our :mod:`validation.all_lights`), shadows on and post steps off in both
+(our :mod:`validation.mitsuba.all_lights`), shadows on and post steps off in both
 (:func:`validation.attribution.spectral`). So the images differ by the colour model and by Mitsuba's
 wavelength sampling only, which the white control bounds.
 
@@ -92,12 +92,12 @@ from reference.scenefile import load_scene, scene_from_dict
 
 from . import attribution
 from .measure import describe, machine
-from .mitsuba_render import load_direct, render_raw
+from .mitsuba.render import load_direct, render_raw
 from .perceptual import colour_science, delta_e2000, srgb_to_lab
 from .records import (FLAG, LIST, NUMBER, OBJECT, TEXT, Field, Schema, check_writable, markdown_table, write_json,
                       write_text)
 from .runner import RUN_FIELDS, scene_names
-from .variant import choose_variant, loaded_libllvm, use_variant
+from .mitsuba.variant import choose_variant, loaded_libllvm, use_variant
 
 #: The spectral variants, fastest first; the last is the fallback.
 SPECTRAL_VARIANTS = ("llvm_ad_spectral", "scalar_spectral")
@@ -271,7 +271,7 @@ class SpectralImage:
 def render_spectral(scene: Scene, passes: int = PASSES) -> SpectralImage:
     """Mitsuba's image of ``scene`` (the spectral variant set), every light summed at each of the S x S points.
 
-    The ``moment`` integrator around :mod:`validation.all_lights` gives the
+    The ``moment`` integrator around :mod:`validation.mitsuba.all_lights` gives the
     film's RGB, the mean XYZ and its second moment per pixel. The image is the
     mean of ``passes`` renders with seeds ``0 .. passes - 1``: the points are the
     same stratum centres in each, the wavelengths are drawn anew (the sampler's

@@ -15,7 +15,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-from .variant import is_scalar
+from .mitsuba.variant import is_scalar
 
 
 @dataclass(frozen=True)

@@ -299,7 +299,7 @@ def geometry(ours: Scene, theirs: Scene, variant: str) -> Outcome:
 
 def shading(ours: Scene, theirs: Scene, variant: str) -> Outcome:
     """``raycast validate shading``'s pixel-centre comparison: every pixel beyond its bound explained."""
-    from ..mitsuba_render import render_centres
+    from ..mitsuba.render import render_centres
     from ..shading import comparable, compare_centres, CAUSES
 
     why = _outside(theirs)

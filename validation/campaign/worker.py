@@ -105,8 +105,8 @@ class SceneResult:
 
 
 def choose(requested: str | None) -> str:
-    """Mitsuba's variant on this worker (:func:`validation.variant.choose_variant`), run once per campaign."""
-    from ..variant import choose_variant
+    """Mitsuba's variant on this worker (:func:`validation.mitsuba.variant.choose_variant`), run once per campaign."""
+    from ..mitsuba.variant import choose_variant
 
     return choose_variant(requested)[0]
 
@@ -121,8 +121,8 @@ def warm_up(variant: str) -> None:
     from reference import Camera, Light, Scene, Sphere, render
     from reference.scene import RenderSettings
 
-    from ..mitsuba_render import render_centres
-    from ..variant import use_variant
+    from ..mitsuba.render import render_centres
+    from ..mitsuba.variant import use_variant
 
     use_variant(variant)
     scene = Scene(camera=Camera(resolution=(4, 4)), spheres=(Sphere(center=(0.0, 0.0, 5.0), radius=1.0),),

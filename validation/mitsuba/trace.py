@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .mitsuba_scene import sphere_index
+from .scene import sphere_index
 from .variant import is_scalar
 
 #: Relative step past a back-facing hit in :func:`trace_front`, of ``|origin| + t`` (a sphere

@@ -8,7 +8,7 @@ scene file's rule: ``u = n.axis``, ``k = min(count - 1, floor((u + 1)/2 count))`
 ``high`` for even ``k``, ``low`` for odd ``k``. A constant channel is the
 pattern with ``count = 1`` and ``low = high``. Weights (``lambert_c``,
 ``ambient_c``) are folded into ``low`` and ``high`` by
-:mod:`validation.mitsuba_scene`.
+:mod:`validation.mitsuba.scene`.
 
 The pattern takes at most ``2^3`` RGB values (``low`` or ``high`` per channel);
 each is one of Mitsuba's own textures, built once: ``srgb`` for a reflectance,

@@ -5,11 +5,11 @@ emitter falls off as ``1/d^2``. Rather than add an inverse-square option to the
 reference (which would then be checked instead of the report's model), this
 emitter is Mitsuba's point light without the ``1/d^2``: ``sample_direction``
 returns the direction and distance to ``position`` and the weight
-``intensity`` (which :mod:`validation.mitsuba_scene` sets to ``pi L``, as the
+``intensity`` (which :mod:`validation.mitsuba.scene` sets to ``pi L``, as the
 ``irradiance`` of a directional light). This emitter is ours; the shadow rays
 toward it are Mitsuba's ``ray_test``, and the integrator that samples it is the
 check's (:mod:`validation.attribution`: Mitsuba's ``direct`` or our
-:mod:`validation.all_lights`). ``intensity`` is Mitsuba's ``d65`` texture of the RGB,
+:mod:`validation.mitsuba.all_lights`). ``intensity`` is Mitsuba's ``d65`` texture of the RGB,
 as Mitsuba's parser makes of an emitter's ``rgb``: the RGB itself in RGB variants,
 an emission spectrum whose colour is the RGB in spectral ones.
 

@@ -6,7 +6,7 @@ Per channel ``c`` the report's reflected light is
 by the normal vector"). Mitsuba's ``eval`` returns the BSDF times the cosine
 foreshortening, and its lights are scaled so that a ``diffuse`` BSDF
 (``reflectance cos / pi``) gives ``reflectance L cos`` (see
-:mod:`validation.mitsuba_scene`: irradiance ``E = pi L``). So here::
+:mod:`validation.mitsuba.scene`: irradiance ``E = pi L``). So here::
 
     eval(wi, wo) = albedo(si) (lambert cos(wo) + specular max(0, wi.R(wo))^k) / pi
 
@@ -21,7 +21,7 @@ report's formula, so where it shades a sphere, Mitsuba checks what surrounds it
 (camera, intersection, light sampling, shadow rays), not the formula.
 Which integrator calls it is each check's declaration
 (:mod:`validation.attribution`): Mitsuba's ``direct``, or our
-:mod:`validation.all_lights`. Spheres without a specular term use Mitsuba's
+:mod:`validation.mitsuba.all_lights`. Spheres without a specular term use Mitsuba's
 built-in ``diffuse`` instead, with no code of ours.
 The weights ``lambert`` and ``specular`` are Mitsuba ``srgb`` textures, so that in
 spectral variants they are spectra (a grey weight upsamples to a flat one) and the

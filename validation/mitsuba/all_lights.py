@@ -12,7 +12,7 @@ each emitter's ``sample_direction``, the shadow ray ``scene.ray_test`` of
 report's ambient belongs to its own sphere. ``shadows = false`` (the
 scene's own setting, :mod:`validation.attribution`) traces no shadow ray.
 ``front_steps = n`` steps over up to ``n`` back-facing hits, as
-:func:`validation.mitsuba_trace.trace_front` does: with the camera inside
+:func:`validation.mitsuba.trace.trace_front` does: with the camera inside
 ``n`` spheres, the report's visible surface is the nearest front-facing hit
 (it culls a sphere whose closer root is behind the camera).
 
@@ -31,7 +31,7 @@ from __future__ import annotations
 
 #: The plugin name used in scene dictionaries.
 NAME = "all_lights"
-#: Relative step past a back-facing hit, of ``|ray.o| + t`` (as :func:`validation.mitsuba_trace.step_past`).
+#: Relative step past a back-facing hit, of ``|ray.o| + t`` (as :func:`validation.mitsuba.trace.step_past`).
 STEP = 1e-4
 
 

@@ -2,7 +2,7 @@
 
 ``cuda_ad_rgb`` where a GPU works, else ``llvm_ad_rgb`` where Dr.Jit's LLVM
 backend renders, else ``scalar_rgb``. Each candidate is probed in a
-*subprocess* by a real render (:mod:`validation.probe`): an LLVM older than 17
+*subprocess* by a real render (:mod:`validation.mitsuba.probe`): an LLVM older than 17
 aborts the whole process on the first real kernel (Dr.Jit 1.5 emits
 ``llvm.minimum``, which that LLVM cannot select), while a trivial kernel still
 works, so only a render of what the validation renders can tell. A command may name
@@ -85,7 +85,7 @@ def describe_libllvm(libllvm: dict | None) -> str:
 
 
 def probe(variant: str, timeout: float = 300.0) -> tuple[bool, str, dict]:
-    """Render :mod:`validation.probe`'s scene in ``variant`` in a subprocess: ``(works, why not, libllvm)``.
+    """Render :mod:`validation.mitsuba.probe`'s scene in ``variant`` in a subprocess: ``(works, why not, libllvm)``.
 
     ``libllvm`` is :func:`loaded_libllvm` of the subprocess (empty where it
     did not get that far). The subprocess inherits this process's
@@ -93,7 +93,7 @@ def probe(variant: str, timeout: float = 300.0) -> tuple[bool, str, dict]:
     """
     prepare_libllvm()
     try:
-        done = subprocess.run([sys.executable, "-m", "validation.probe", variant], capture_output=True,
+        done = subprocess.run([sys.executable, "-m", "validation.mitsuba.probe", variant], capture_output=True,
                               text=True, timeout=timeout)
     except subprocess.TimeoutExpired:
         return False, f"probe timed out after {timeout:.0f} s", {}

@@ -21,9 +21,9 @@ from reference.post import apply_steps
 from reference.scene import Scene
 from reference.dynamic_range import dynamic_range_scale
 
-from . import attribution
-from .attribution import Declaration
-from .mitsuba_scene import load_dict, to_mitsuba_dict
+from .. import attribution
+from ..attribution import Declaration
+from .scene import load_dict, to_mitsuba_dict
 from .variant import use_variant
 
 
@@ -46,7 +46,7 @@ def load_direct(scene: Scene, spp: int, jitter: bool, seed: int = 0, integrator:
                 declaration: Declaration | None = None) -> LoadedDirect:
     """Load ``scene`` into Mitsuba as a check's ``declaration`` says (else with ``integrator``, else ``direct``).
 
-    The variant must already be set (:func:`validation.variant.use_variant`).
+    The variant must already be set (:func:`validation.mitsuba.variant.use_variant`).
     Loading does not compile the render kernel; the first :func:`render_loaded` does.
     """
     import mitsuba as mi
@@ -91,7 +91,7 @@ def render_direct(scene: Scene, *, spp: int, jitter: bool, seed: int = 0) -> np.
 
 def render_centres(scene: Scene) -> np.ndarray:
     """Mitsuba's image at pixel centres with every light summed, as the pixel-centre comparison declares it
-    (:func:`validation.attribution.pixel_centres`: our :mod:`validation.all_lights`, the scene's own shadows)."""
+    (:func:`validation.attribution.pixel_centres`: our :mod:`validation.mitsuba.all_lights`, the scene's own shadows)."""
     return render_loaded(load_direct(scene, 1, False, 0, declaration=attribution.pixel_centres(scene)), 0)
 
 
@@ -100,7 +100,7 @@ def mitsuba_renderer(scene, variant: str, jitter: bool = True):
 
     ``jitter``: samples uniform over each pixel's strata (the pixel-area
     average), or at their centres. The scene is translated by
-    :mod:`validation.mitsuba_scene` (the one translation of our scenes to Mitsuba).
+    :mod:`validation.mitsuba.scene` (the one translation of our scenes to Mitsuba).
     """
     use_variant(variant)
     loaded = load_direct(scene, spp=1, jitter=jitter)

@@ -1,17 +1,17 @@
 """The probe of a Mitsuba variant: a tiny render of what the validation renders, against its closed form.
 
-``python -m validation.probe VARIANT`` prints one JSON line, ``{"works": ...,
+``python -m validation.mitsuba.probe VARIANT`` prints one JSON line, ``{"works": ...,
 "why": ..., "libllvm": {...}}``, and exits 0 only when every check passes. It
-is run in a subprocess by :func:`validation.variant.probe`: an LLVM older than
+is run in a subprocess by :func:`validation.mitsuba.variant.probe`: an LLVM older than
 17 aborts the process at the first real kernel, and a probe in-process would
 take the caller down with it.
 
-The scene (:func:`probe_scene`) is built by :mod:`validation.mitsuba_scene`,
+The scene (:func:`probe_scene`) is built by :mod:`validation.mitsuba.scene`,
 as every validated scene is: one sphere with the report's specular BSDF
-(:mod:`validation.phong_bsdf`), a directional light and a point light
-(:mod:`validation.point_no_falloff`). It is rendered at 3 x 3 pixels,
+(:mod:`validation.mitsuba.phong_bsdf`), a directional light and a point light
+(:mod:`validation.mitsuba.point_no_falloff`). It is rendered at 3 x 3 pixels,
 through Mitsuba's ``direct`` integrator and through the all-lights one
-(:mod:`validation.all_lights`), and one ray is traced with ``ray_intersect``.
+(:mod:`validation.mitsuba.all_lights`), and one ray is traced with ``ray_intersect``.
 The centre pixel's ray is the optical axis, so the hit, its normal and each
 light's term have the closed forms of :func:`closed_form`.
 
@@ -104,7 +104,7 @@ def check(variant: str) -> str:
     import mitsuba as mi
 
     from . import all_lights
-    from .mitsuba_scene import load_dict, to_mitsuba_dict
+    from .scene import load_dict, to_mitsuba_dict
 
     mi.set_variant(variant)
     all_lights.register()

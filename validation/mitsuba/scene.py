@@ -33,8 +33,9 @@ import numpy as np
 
 from reference.scene import Scene, Sphere
 
-from . import all_lights, attribution, phong_bsdf, point_no_falloff, stripes_texture
-from .attribution import Declaration
+from .. import attribution
+from . import all_lights, phong_bsdf, point_no_falloff, stripes_texture
+from ..attribution import Declaration
 
 #: Mitsuba's near-clip distance, relative to the scene's extent (hits closer are missed).
 NEAR_CLIP = 1e-6
@@ -88,7 +89,7 @@ def _rgb(value) -> dict:
 
 def albedo_texture(sphere: Sphere, weights, *, emission: bool = False) -> dict:
     """``albedo_c(P) weight_c`` as the texture :func:`validation.attribution.texture_of` chooses: Mitsuba's
-    constant ``rgb``, or our :mod:`validation.stripes_texture`.
+    constant ``rgb``, or our :mod:`validation.mitsuba.stripes_texture`.
 
     ``emission``: the texture is an emitter's radiance (in spectral variants an
     emission spectrum, as Mitsuba's parser makes of an emitter's ``rgb``).
@@ -109,10 +110,10 @@ def sphere_dict(sphere: Sphere, specular_exponent: float, *, gated: bool = True,
 
     Lambert-only spheres get Mitsuba's ``diffuse`` with ``reflectance =
     albedo lambert``; spheres with a specular term our report's BSDF
-    (:mod:`validation.phong_bsdf`), its specular term gated by ``n.l > 0``
+    (:mod:`validation.mitsuba.phong_bsdf`), its specular term gated by ``n.l > 0``
     where ``gated`` (the reference with ``shadows = true``), else as the
     report writes it. The albedo is Mitsuba's constant ``rgb`` where uniform,
-    else our :mod:`validation.stripes_texture`. Ambient is emission (report:
+    else our :mod:`validation.mitsuba.stripes_texture`. Ambient is emission (report:
     "ambient components (object-based) are identical to emissive components"):
     an ``area`` emitter of radiance ``albedo ambient``. ``shades = False``: the
     bare sphere (Mitsuba's default BSDF, never evaluated by the geometry check).
