@@ -237,6 +237,10 @@ def test_add_light_and_shaded_are_the_report_sum(backend):
     assert [backend.numpy(c)[0] for c in blocked] == [0.125] * 3
     assert [backend.numpy(c)[0] for c in shading.shaded((backend([1.0]), 0.4, 0.0), out)] == pytest.approx(
         [1.0, 0.225, 0.0], rel=backend.eps)
+    undefined = shading.add_light(total, (1.0,) * 3, (1.0,) * 3, (0.0, 0.0, 1.0), backend([0.75]),
+                                  backend([float("nan")]), ops=backend.ops)  # a weight of 0 adds nothing
+    got = [backend.numpy(c)[0] for c in undefined]
+    assert got[:2] == [0.875, 0.875] and np.isnan(got[2])
 
 
 # --- albedo, lights, shadows, vectors, exact sums ----------------------------------------------------

@@ -132,7 +132,8 @@ def trace(scene: CameraSpaceScene, T: Types, samples: int, params=None, *, filte
                     if spheres.use_specular else None)
             lit = (_lit(T, p, normal, w_light, distance, hit, which, spheres, grid, base, disc_base, filtered)
                    if scene.render.shadows else None)
-            return tuple(formulas.saturate(c) for c in shading.add_light(total, rgb, lambert, specular, lam, spec, lit))
+            summed = shading.add_light(total, rgb, lambert, specular, lam, spec, lit, ops=DRJIT)
+            return tuple(formulas.saturate(c) for c in summed)
 
         if params is None and len(scene.lights) >= LIGHT_LOOP:
             total = _light_loop(T, tuple(total), p, light_table(scene, spheres.arrays, T, dtype), add, formulas.toward_light)

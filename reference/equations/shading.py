@@ -94,7 +94,7 @@ def specular_stable(w_camera, reflected, k, ops: Ops = NUMPY):
     return ops.power(ops.clip(dot(w_camera, reflected), 0, 1), k)
 
 
-def add_light(total, rgb, lambert, specular, lam, spec, lit=None):
+def add_light(total, rgb, lambert, specular, lam, spec, lit=None, ops: Ops = NUMPY):
     """One light's share of the sum: ``total_c + L_c (lambert_c max(0, n.l) + specular_c max(0, v.R)^k)``.
 
     "Once we combine these values, weighted according to our sphere's
@@ -105,14 +105,24 @@ def add_light(total, rgb, lambert, specular, lam, spec, lit=None):
     computed, and adds nothing). ``lit`` (``shadows = true``): 1 where the light
     reaches the point, 0 where it is blocked.
 
-    >>> add_light((0.125, 0.125, 0.125), (1.0, 0.5, 0.0), (1.0, 1.0, 1.0), (0.5, 0.5, 0.5), 0.75, 0.25)
-    (1.0, 0.5625, 0.125)
+    A specular weight of 0 adds nothing even where the term is not finite: the
+    sphere has no specular term, as a scene whose weights are all 0 has none.
+    (In report numerics a camera on a surface leaves ``v = -P/|P|`` undefined
+    at ``P = 0``; IEEE's ``0 * nan`` would make the pixel NaN on a sphere the
+    term does not belong to.) A nonzero weight keeps a non-finite term.
+
+    >>> [float(c) for c in add_light((0.125,) * 3, (1.0, 0.5, 0.0), (1.0,) * 3, (0.5,) * 3, 0.75, 0.25)]
+    [1.0, 0.5625, 0.125]
+    >>> [float(c) for c in add_light((0.0,) * 3, (1.0,) * 3, (1.0,) * 3, (0.0, 0.0, 1.0), 0.5, float("nan"))]
+    [0.5, 0.5, nan]
     """
     out = []
     for c in range(3):
         term = lambert[c] * lam if lam is not None else 0
         if spec is not None:
-            term = term + specular[c] * spec
+            with ops.quiet():
+                absent = (specular[c] == 0) & ~ops.isfinite(spec)
+            term = term + ops.where(absent, 0, specular[c] * spec)
         if lit is not None:
             term = term * lit
         out.append(total[c] + rgb[c] * term)
