@@ -306,8 +306,10 @@ class Shading:
         return (2 * plus_near - plus_far) - (2 * minus_near - minus_far)  # one call: the shading's cost is per call
 
 
-#: Bisection steps that place a junction along a curve (to a node's arc over 2^8).
-BISECTIONS = 8
+#: Rounds of the search that places a junction along a curve, each cutting its interval in :data:`SECTIONS`
+#: (to a node's arc over 16^2).
+ROUNDS = 2
+SECTIONS = 16
 
 
 def junction_pairs(curve, jump):
@@ -325,10 +327,11 @@ def junction_pairs(curve, jump):
 
 
 def junctions(shading, found, pairs, side):
-    """The angle of each junction by bisection, for every curve at once: ``pairs`` holds per curve ``(q,
-    normal, jump)``, the left nodes, the normal and the nodes' jumps. Each midpoint's jump (at one distance:
-    only which of the two it is nearer matters) is classed with the nearer of the two nodes'. Returns per
-    curve the junctions' angles."""
+    """The angle of each junction, for every curve at once: ``pairs`` holds per curve ``(q, normal, jump)``,
+    the left nodes, the normal and the nodes' jumps. Each round cuts each junction's interval in
+    :data:`SECTIONS` and keeps the piece where the jump (at one distance: only which of the two it is nearer
+    matters) passes from the left node's to the right's: one shading call per round for every junction, as
+    a bisection of ``ROUNDS log2(SECTIONS)`` steps places it. Returns per curve the junctions' angles."""
     curve_of = np.concatenate([np.full(len(q), c) for c, (q, _, _) in enumerate(pairs)])
     if len(curve_of) == 0:
         return [np.zeros(0) for _ in pairs]
@@ -337,16 +340,20 @@ def junctions(shading, found, pairs, side):
     normal = np.concatenate([n[q] for q, n, _ in pairs])
     left = np.concatenate([j[q] for q, _, j in pairs])
     right = np.concatenate([j[q + 1] for q, _, j in pairs])
-    for _ in range(BISECTIONS):
-        middle = (lo + hi) / 2
-        s = np.empty((len(middle), 2))
+    cuts = np.arange(1, SECTIONS) / SECTIONS
+    for _ in range(ROUNDS):
+        phi = lo[:, None] + (hi - lo)[:, None] * cuts  # (P, SECTIONS - 1)
+        s = np.empty(phi.shape + (2,))
         for c in np.unique(curve_of):
             mine = curve_of == c
-            s[mine] = edges.project(found[c].points_at(middle[mine]))
-        plus, minus = np.split(shading.at(np.concatenate([s + side * normal, s - side * normal])), 2)
-        here = plus - minus
-        to_left = np.linalg.norm(here - left, axis=1) <= np.linalg.norm(here - right, axis=1)
-        lo, hi = np.where(to_left, middle, lo), np.where(to_left, hi, middle)
+            s[mine] = edges.project(found[c].points_at(phi[mine].ravel())).reshape(-1, len(cuts), 2)
+        s, n = s.reshape(-1, 2), np.repeat(normal, len(cuts), axis=0)
+        plus, minus = np.split(shading.at(np.concatenate([s + side * n, s - side * n])), 2)
+        here = (plus - minus).reshape(len(lo), len(cuts), 3)
+        to_left = np.linalg.norm(here - left[:, None], axis=2) <= np.linalg.norm(here - right[:, None], axis=2)
+        # the first cut on the right node's side (all on the left's: the last piece)
+        first = np.where(to_left.all(axis=1), len(cuts), np.argmin(to_left, axis=1))
+        lo, hi = lo + (hi - lo) * first / SECTIONS, lo + (hi - lo) * (first + 1) / SECTIONS
     phi = (lo + hi) / 2
     return [phi[curve_of == c] for c in range(len(pairs))]
 
@@ -354,7 +361,8 @@ def junctions(shading, found, pairs, side):
 # --- the boundary term ------------------------------------------------------------------------------
 
 
-def boundary_loss(moved, values, fixed, image_grad: np.ndarray, T64, spheres: set, lights: set, settle=None):
+def boundary_loss(moved, values, fixed, image_grad: np.ndarray, T64, spheres: set, lights: set, settle=None,
+                  shading=None):
     """A Dr.Jit scalar of value 0 whose gradient is the boundary term of the loss's, and the curves.
 
     Per node ``q`` of a curve, the coefficient ``sum_pieces g_p . [L]_q
@@ -381,13 +389,15 @@ def boundary_loss(moved, values, fixed, image_grad: np.ndarray, T64, spheres: se
         Evaluates the fields' gradients: each curve's term is then
         differentiated in turn (:func:`_settled`), and the scalar returned is 0
         with no gradient left.
+    shading : Shading, optional
+        ``Shading(moved)``, where the caller has made it already.
     """
     camera = moved.camera
     total = T64.Float(0)
     found = curves(moved, spheres, lights)
     if not found:
         return total, found
-    shading = Shading(moved)
+    shading = Shading(moved) if shading is None else shading
     area = edges.pixel_area(camera)
     side = SIDE * math.sqrt(area)
     padded = np.zeros((image_grad.shape[0] + 1, image_grad.shape[1] + 1, 3))  # row N, column M: outside
@@ -455,7 +465,7 @@ GAUSS = 16
 NEAR = 2.0
 
 
-def silhouette_correction(moved, values, image_grad, T64, spheres: set, samples: int, settle=None):
+def silhouette_correction(moved, values, image_grad, T64, spheres: set, samples: int, settle=None, shading=None):
     """A Dr.Jit scalar of value 0 whose gradient corrects the interior term's sum next to the silhouettes.
 
     Inside a sphere's silhouette the hit's ``z = (h - sqrt(Q))/a`` has
@@ -471,7 +481,8 @@ def silhouette_correction(moved, values, image_grad, T64, spheres: set, samples:
     the lattice's sum of it, per pixel. Across the lines (in ``y``) the
     lattice's own lines are kept: at the top and bottom of a silhouette,
     where they are tangent to it, a sphere of 2 or 3 pixels still carries
-    percents of sampling error in this part.
+    percents of sampling error in this part. ``shading``: a :class:`Shading` of ``moved`` the caller has
+    made, used where its numerics are the report's.
     """
     camera = moved.camera
     n, m = camera.resolution
@@ -480,7 +491,8 @@ def silhouette_correction(moved, values, image_grad, T64, spheres: set, samples:
     padded[:-1, :-1] = image_grad
     xs, ys = camera_rays.ray_slopes(camera, samples, dtype)
     width = camera.field_of_view / (n * camera.focal_length)  # a pixel, in slopes
-    derivative = Shading(moved, "report")
+    derivative = (shading if shading is not None and shading.scene.render.numerics == "report"
+                  else Shading(moved, "report"))
     total = T64.Float(0)
     nodes, gauss_weights = np.polynomial.legendre.leggauss(GAUSS)
     for k in sorted(spheres):

@@ -79,9 +79,13 @@ class Geometry:
 
     def __init__(self, moved: CameraSpaceScene, T64: Types, carried: dict):
         self.moved, self.T64, self.carried = moved, T64, carried
+        self._opaque = {}
 
     def _value(self, name, index, values):
-        base = [dr.opaque(self.T64.Float, float(v)) for v in values]
+        key = (name, index)
+        if key not in self._opaque:  # each made once: an opaque value is a copy to memory
+            self._opaque[key] = [dr.opaque(self.T64.Float, float(v)) for v in values]
+        base = self._opaque[key]
         extra = self.carried.get((name, index))
         return base if extra is None else [b + e for b, e in zip(base, extra)]
 
@@ -235,7 +239,18 @@ class Parameters:
                 out[f"lights[{index}].position"] = tuple(o + s for o, s in zip(own, shift))
         if shift is not None:  # and every sphere
             spheres.center = [a + s for a, s in zip(spheres.center, shift)]
-        return out
+        # every differentiated value as wide as the kernel: the reverse pass is then one kernel (a value of one
+        # entry takes its derivative by a reduction of its own, which runs the whole pass again)
+        n, m = moved.camera.resolution
+        width = n * m * moved.render.samples ** 2
+        spheres.read_wide(width)
+        zero = dr.zeros(T.UInt, width)
+
+        def wide(value):
+            return dr.gather(T.Float, value, zero) if dr.grad_enabled(value) else value
+
+        return {key: tuple(wide(v) for v in value) if isinstance(value, tuple) else wide(value)
+                for key, value in out.items()}
 
     def settle(self) -> None:
         """Evaluate every field's gradient as it stands (``dr.eval``)."""
@@ -315,7 +330,7 @@ def gradient(scene: Scene, loss, fields, *, where: str | None = None, boundary: 
     (:mod:`reference.drjit_backend.boundary`, the curves in closed form in
     :mod:`reference.equations.edges`), by a deterministic quadrature.
     """
-    from .boundary import boundary_loss, silhouette_correction
+    from .boundary import Shading, boundary_loss, silhouette_correction
 
     T = types(scene.render.precision, where)
     params = Parameters(scene, fields, T)
@@ -333,8 +348,8 @@ def gradient(scene: Scene, loss, fields, *, where: str | None = None, boundary: 
         n, m = scene.camera.resolution
         per_pixel = np.asarray(per_pixel.numpy(), np.float64).reshape(n, m, 3)[::-1]  # render orientation
         values, fixed = params.camera_space(moved, types("float64", where))
-        settle = params.settle
-        boundary_loss(moved, values, fixed, per_pixel, types("float64", where), spheres, lights, settle)
+        settle, shading = params.settle, Shading(moved)
+        boundary_loss(moved, values, fixed, per_pixel, types("float64", where), spheres, lights, settle, shading)
         silhouette_correction(moved, values, per_pixel, types("float64", where), spheres, scene.render.samples,
-                              settle)
+                              settle, shading)
     return float(value.numpy().ravel()[0]), params.gradients()

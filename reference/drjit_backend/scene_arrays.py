@@ -308,6 +308,16 @@ class Spheres:
                          for column in columns for j in range(self.count)}
         dr.eval(*self._entries.values())
 
+    def read_wide(self, width: int):
+        """Every sphere's entry of each column that carries a gradient, as a value of ``width`` entries (one per
+        sample), for :meth:`entry`: a reverse pass then adds each entry's derivative by a scatter that runs in
+        the pass's one kernel; a value of one entry takes its derivative by a reduction, one kernel each that
+        runs the whole pass again (11 kernels for a centre, a radius and a direction, two spheres)."""
+        zero = dr.zeros(self._uint, width)
+        columns = [*self.center, self.radius, *self.ambient, *self.lambert, *self.specular, *self.uniform_albedo]
+        self._entries.update({(column.index, j): dr.gather(type(column), column, zero + self.at(j))
+                              for column in columns if dr.grad_enabled(column) for j in range(self.count)})
+
     def entry(self, column, j: int):
         """``column[j]`` as a value of one entry: the one :meth:`read_entries` read, where it read this column
         (not one a gradient has since replaced), else a gather the render's kernel does."""

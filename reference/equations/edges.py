@@ -59,7 +59,6 @@ import math
 
 import numpy as np
 
-from .hit import quadratic
 from .vectors import dot
 
 
@@ -190,18 +189,23 @@ def circle_points(middle, radius, normal, phi):
 def first_root(origin, d, centre, r):
     """The first ``t > 0`` where ``origin + t d`` enters the sphere, ``inf`` where it does not, or starts inside.
 
-    The quadratic and its root as :func:`reference.equations.shadow.segment_blocked`
-    takes them (:func:`reference.equations.hit.quadratic`, the root ``c/(h + sqrt(disc))``).
+    With ``g = centre - origin``: ``h = g.d``, ``c = g.g - r^2``, the quarter
+    discriminant ``h^2 - (d.d) c``, and the closer root in the form without
+    cancellation, ``c/(h + sqrt(disc))`` (as
+    :func:`reference.equations.shadow.segment_blocked` takes it), in plain
+    float64: the curves' points need no more than their own roundoff.
     ``origin`` and ``d`` have shape ``(K, 3)``.
 
     >>> float(first_root(np.array([[0.0, 0.0, 0.0]]), np.array([[0.0, 0.0, 1.0]]), (0.0, 0.0, 5.0), 1.0)[0])
     4.0
     """
-    g = [((c - origin[:, i]), 0.0) for i, c in enumerate(centre)]
-    h, c, quarter, k = quadratic(tuple(d.T), g, r)
+    g = np.asarray(centre, np.float64) - origin
+    h = np.einsum("ki,ki->k", g, d)
+    c = np.einsum("ki,ki->k", g, g) - r * r
+    quarter = h * h - np.einsum("ki,ki->k", d, d) * c
     with np.errstate(all="ignore"):
-        t = c[0] / (h[0] + np.ldexp(np.sqrt(np.maximum(quarter[0], 0)), k))
-    return np.where((h[0] > 0) & (quarter[0] >= 0) & (c[0] > 0), t, np.inf)
+        t = c / (h + np.sqrt(np.maximum(quarter, 0)))
+    return np.where((h > 0) & (quarter >= 0) & (c > 0), t, np.inf)
 
 
 def cast_from_light(points, light_direction, light_position, centre, r):
