@@ -47,14 +47,24 @@ def finite_difference(scene, field, component, steps, weights=None):
     return float(np.mean(values)), float(np.ptp(values) / 2)
 
 
-def check(scene, fields, steps=(0.02, 0.04), loss=total, weights=None):
-    """Each ``(field, component)`` of ``fields``: the gradient against central differences; returns the
-    rows ``(field, component, ours, fd, spread)``."""
+def extrapolated_difference(scene, field, component, h, weights=None):
+    """Central differences of ``sum(weights * image)`` at ``h``, ``2h``, ``4h`` extrapolated to 0
+    (:func:`validation.edge_gradients.richardson`): ``(value, spread)``."""
+    from validation.edge_gradients import richardson
+
+    return richardson([finite_difference(scene, field, component, (s,), weights)[0] for s in (h, 2 * h, 4 * h)])
+
+
+def check(scene, fields, steps=(0.02, 0.04), loss=total, weights=None, extrapolate=False):
+    """Each ``(field, component)`` of ``fields``: the gradient against central differences (``extrapolate``:
+    at ``steps[0]`` times 1, 2, 4, extrapolated to 0); returns the rows ``(field, component, ours, fd,
+    spread)``."""
     _, grads = reference.gradient(scene, loss, sorted({f for f, _ in fields}))
     rows = []
     for field, component in fields:
         ours = float(np.atleast_1d(grads[field])[component])
-        fd, spread = finite_difference(scene, field, component, steps, weights)
+        fd, spread = (extrapolated_difference(scene, field, component, steps[0], weights) if extrapolate else
+                      finite_difference(scene, field, component, steps, weights))
         rows.append((field, component, ours, fd, spread))
         assert spread < 0.02 * abs(fd), (field, component, fd, spread)  # a check that can fail
         assert abs(ours - fd) <= max(0.01 * abs(fd), spread), (field, component, ours, fd, spread)
@@ -140,6 +150,34 @@ def test_the_quadrature_error_falls_faster_than_the_nodes_grow(monkeypatch):
     assert errors[1] < errors[0] / 4 and errors[2] < errors[1] / 4 and errors[1] < 1e-4, errors
 
 
+def _wide_kernels(call, width):
+    """The kernels of ``width`` lanes that ``call()`` launches (the second call: the first may compile)."""
+    call()
+    dr.kernel_history()  # empties it
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    try:
+        call()
+        history = dr.kernel_history()
+    finally:
+        dr.set_flag(dr.JitFlag.KernelHistory, False)
+    return [k for k in history if k["type"] == dr.KernelType.JIT and k["size"] == width]
+
+
+def test_the_reverse_pass_is_one_kernel_over_the_samples():
+    """The interior term costs the render's kernels and one more: the reverse pass, every field's derivative
+    in it. A differentiated value of one entry (a sphere's centre read for the whole image, a light's
+    direction) takes its derivative by a reduction of its own, a kernel each that runs the reverse pass
+    again: 11 such kernels for a centre, a radius and a direction of two spheres, and the gradient cost 7
+    renders."""
+    scene = scene_of([FRONT, BACK], [LAMP, SUN], size=16, samples=4)
+    fields = ["spheres[0].center", "spheres[0].radius", "spheres[1].albedo", "lights[0].position",
+              "lights[1].direction", "lights[1].color", "camera.position"]
+    width = 16 * 16 * 16
+    rendered = _wide_kernels(lambda: reference.render(scene), width)
+    differentiated = _wide_kernels(lambda: reference.gradient(scene, total, fields, boundary=False), width)
+    assert len(rendered) >= 1 and len(differentiated) == len(rendered) + 1, (len(rendered), len(differentiated))
+
+
 def test_without_the_boundary_term_the_radius_has_the_wrong_sign():
     """The issue's scene: the interior term alone (today's automatic differentiation, and Mitsuba's
     ``direct``) gives the radius's derivative of the image's sum the wrong sign; with it, finite differences'."""
@@ -175,6 +213,32 @@ def test_occlusion_and_a_directional_shadow_every_field():
                    "interior term's sampling error is left (ours 5.30 against 5.48 +- 0.04 measured)")
 def test_the_large_spheres_y_where_the_silhouette_correction_does_not_reach():
     check(scene_of([FRONT, BACK], [SUN]), [("spheres[1].center", 1)])
+
+
+def l2_case(size=24, samples=16):
+    """The table's L2 loss on a small scene: the mean squared difference to the image with the front sphere
+    moved by (0.05, -0.04, 0); the loss, and its derivative with respect to each pixel (the weights)."""
+    scene = scene_of([FRONT, BACK], [SUN], size=size, samples=samples)
+    target = reference.render(perturbed(perturbed(scene, "spheres[0].center", 0, 0.05), "spheres[0].center", 1,
+                                        -0.04)).image
+    image = reference.render(scene).image
+    T = reference.drjit_backend.device.types("float64")
+    goal = T.Tensor(target)
+
+    def loss(image):
+        return dr.mean(dr.square(image - goal), axis=None).array
+
+    return scene, loss, 2 * (image - target) / image.size
+
+
+def test_the_l2_loss_against_extrapolated_differences():
+    """A loss that is not linear in the image: the boundary term weighs each pixel's jump by the loss's
+    derivative at that pixel (exact: the loss is a smooth function of the pixels' box integrals). Central
+    differences at 0.02 and 0.04 are 5-7 % off here, their O(h^2) error (the pixel weights change sign
+    across the silhouette, 0.05 from the target's); extrapolated from 0.005, 0.01, 0.02 they are not."""
+    scene, loss, weights = l2_case(24, 64)
+    check(scene, [("spheres[0].center", 0), ("spheres[0].center", 1)], steps=(0.005,), loss=loss,
+          weights=weights, extrapolate=True)
 
 
 def test_a_point_lights_shadow():

@@ -9,10 +9,16 @@ squared difference to a target rendered with the front sphere moved by
 ``(0.05, -0.04, 0)``, by
 
 - central finite differences of :func:`reference.render`'s image at
-  ``--fd-spp`` samples a side (converged), at two steps (their mean, and half
-  their difference as the spread), times the loss's derivative with respect to
-  each pixel at the image of ``--spp`` samples (the loss of the image the
-  gradient is taken of);
+  ``--fd-spp`` samples a side (converged), times the loss's derivative with
+  respect to each pixel at the image of ``--spp`` samples (the loss of the
+  image the gradient is taken of), at the steps ``h``, ``2h``, ``4h``
+  extrapolated to ``h = 0`` (Richardson: ``(4 D(h) - D(2h))/3``, whose error
+  is ``O(h^4)``), their spread half the difference between the extrapolations
+  from ``(h, 2h)`` and from ``(2h, 4h)``. A central difference alone is off by
+  ``O(h^2)``, and on the L2 loss, whose pixel weights change sign across the
+  silhouette (the target's is 0.05 away), that is percents at ``h = 0.02``:
+  the mean of the differences at 0.02 and 0.04 was 5 % below the limit on
+  the centre, and 40 % on the radius;
 - :func:`reference.gradient` at ``--spp`` (ours, with the boundary term), and
   without the boundary term (``boundary=False``: the interior term alone);
 - Mitsuba's ``direct`` integrator differentiated by Dr.Jit (its AD: the
@@ -26,9 +32,12 @@ squared difference to a target rendered with the front sphere moved by
   and a scale about the centre); a light's direction is not a parameter the
   translation exposes to Mitsuba's AD, and has no Mitsuba entry.
 
-Each method's time per gradient (the median of 3 warm calls) is recorded
-with a plain render's (:func:`reference.render`, drjit backend), at
-``--time-spp`` samples a side (default 4: 16 per pixel).
+The cost of ours (:func:`cost`) is a gradient's time against a plain
+render's (:func:`reference.render`, drjit backend) of the same scene at
+``--time-spp`` samples a side (default 4: 16 per pixel): warm (interleaved
+rounds, the median ratio and its range) and cold (the first calls of a fresh
+process, with an empty Dr.Jit kernel cache and with a filled one). Mitsuba's
+time per gradient is the median of its calls.
 :func:`table` writes the Markdown table that ``make paper`` includes
 (``paper/generated/edge_gradients.md``).
 """
@@ -80,11 +89,27 @@ def _moved(scene, field, component, delta):
     return _with(scene, field, value)
 
 
+def richardson(values) -> tuple[float, float]:
+    """Central differences ``D(h), D(2h), D(4h)`` extrapolated to ``h = 0``: ``(4 D(h) - D(2h))/3``, and half
+    its difference from the extrapolation from ``(2h, 4h)`` as the spread.
+
+    ``D(h) = a + b h^2 + c h^4``: the first extrapolation is ``a - 4 c h^4``, the second ``a - 64 c h^4``.
+
+    >>> d = [1 + 3 * h**2 + 5 * h**4 for h in (0.1, 0.2, 0.4)]
+    >>> [round(v, 12) for v in richardson(d)]
+    [0.998, 0.015]
+    """
+    first, second, third = values
+    near, far = (4 * first - second) / 3, (4 * second - third) / 3
+    return float(near), float(abs(near - far) / 2)
+
+
 def finite_differences(scene, fd_scene, target, steps):
-    """Per loss and field: ``(mean, spread)`` over ``steps`` of the loss's derivative by central differences
-    of the image: ``sum_p (dloss/dI_p) (I_p(theta + h) - I_p(theta - h))/(2h)``, the loss's derivative
-    ``dloss/dI_p`` at ``scene``'s image (``1`` for ``J``, ``2 (I - target)/n`` for the mean squared
-    difference), the image's at ``fd_scene`` (more samples: converged)."""
+    """Per loss and field: ``(value, spread)`` of the loss's derivative by central differences of the image
+    at ``steps`` (``h, 2h, 4h``) extrapolated to 0 (:func:`richardson`):
+    ``sum_p (dloss/dI_p) (I_p(theta + h) - I_p(theta - h))/(2h)``, the loss's derivative ``dloss/dI_p`` at
+    ``scene``'s image (``1`` for ``J``, ``2 (I - target)/n`` for the mean squared difference), the image's
+    at ``fd_scene`` (more samples: converged)."""
     from reference import render
 
     image = render(scene).image
@@ -96,7 +121,7 @@ def finite_differences(scene, fd_scene, target, steps):
             for h in steps:
                 plus, minus = (render(_moved(fd_scene, field, component, s * h)).image for s in (1, -1))
                 values.append(float((weights[loss] * (plus - minus)).sum() / (2 * h)))
-            out[(loss, field, component)] = (float(np.mean(values)), float(np.ptp(values) / 2))
+            out[(loss, field, component)] = richardson(values)
     return out
 
 
@@ -174,20 +199,87 @@ def mitsuba(scene, target, integrator: str, sampler: str | None, seeds: int, spp
     return ({k: (float(np.mean(v)), float(np.ptp(v) / 2)) for k, v in results.items()}, statistics.median(times))
 
 
-def render_time(scene) -> float:
-    """The median of 3 warm renders of ``scene`` (s)."""
+#: The fields of the timed gradient: every geometric field of the table, in one call (as a fit asks).
+TIMED_FIELDS = ("spheres[0].center", "spheres[0].radius", "lights[0].direction")
+
+
+def _timed_calls(scene, target, repeats: int) -> dict:
+    """The first call of a plain render and of a gradient (the L2 loss, :data:`TIMED_FIELDS`) in this
+    process, then ``repeats`` rounds of a render, a gradient and the interior term alone, interleaved: the
+    seconds of each, per round."""
+    import drjit as dr
+
+    from reference import gradient, render
+    from reference.drjit_backend.device import types
+
+    goal = types(scene.render.precision).Tensor(target)
+
+    def loss(image):
+        return dr.mean(dr.square(image - goal), axis=None).array
+
+    def clock(call):
+        start = time.perf_counter()
+        call()
+        return time.perf_counter() - start
+
+    out = {"render_first": clock(lambda: render(scene)),
+           "ours_first": clock(lambda: gradient(scene, loss, TIMED_FIELDS)), "render": [], "ours": [], "interior": []}
+    for _ in range(repeats):
+        out["render"].append(clock(lambda: render(scene)))
+        out["ours"].append(clock(lambda: gradient(scene, loss, TIMED_FIELDS)))
+        out["interior"].append(clock(lambda: gradient(scene, loss, TIMED_FIELDS, boundary=False)))
+    return out
+
+
+def cost(size: int = 64, spp: int = 4, repeats: int = 9, cold: bool = True) -> dict:
+    """What a gradient costs against a plain render of the same scene (drjit backend), warm and cold.
+
+    Warm: ``repeats`` interleaved rounds (render, gradient, interior term alone) after a first call of
+    each; per round the ratio of the gradient's time to the render's, their median and range. Cold: the
+    first render and the first gradient of a fresh process whose Dr.Jit kernel cache is empty (``HOME`` a
+    new folder: every kernel compiled), and of one whose cache is warm (a second run of the same command:
+    kernels loaded from the cache). Returns the seconds and the ratios."""
+    import os
+    import subprocess
+    import sys
+    import tempfile
+
     from reference import render
 
-    render(scene)
-    times = []
-    for _ in range(3):
-        start = time.perf_counter()
-        render(scene)
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
+    scene = table_scene(size, spp)
+    target = render(_moved(scene, "spheres[0].center", None, np.array(TARGET_MOVE))).image
+    calls = _timed_calls(scene, target, repeats)
+    ratios = [g / r for g, r in zip(calls["ours"], calls["render"])]
+    interior = [g / r for g, r in zip(calls["interior"], calls["render"])]
+    out = {"size": size, "spp": spp, "repeats": repeats, "calls": calls,
+           "ratio": {"median": statistics.median(ratios), "min": min(ratios), "max": max(ratios)},
+           "interior_ratio": {"median": statistics.median(interior), "min": min(interior), "max": max(interior)}}
+    if cold:
+        code = ("import json; from validation.edge_gradients import _first_calls; "
+                f"print(json.dumps(_first_calls({size}, {spp})))")
+        with tempfile.TemporaryDirectory() as home:
+            runs = []
+            for _ in range(2):  # the first with an empty kernel cache, the second with the first's
+                env = {**os.environ, "HOME": home}
+                done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                                      check=True, cwd=Path(__file__).resolve().parent.parent)
+                runs.append(json.loads(done.stdout.strip().splitlines()[-1]))
+        out["cold"], out["cached"] = runs
+    return out
 
 
-def measure(size: int = 64, spp: int = 16, fd_spp: int = 64, seeds: int = 4, steps=(0.02, 0.04),
+def _first_calls(size: int, spp: int) -> dict:
+    """In a fresh process: the first render's and the first gradient's seconds, and a warm render's."""
+    from reference import render
+
+    scene = table_scene(size, spp)
+    target = render(_moved(scene, "spheres[0].center", None, np.array(TARGET_MOVE))).image
+    calls = _timed_calls(scene, target, 1)
+    return {"render_first": calls["render_first"], "ours_first": calls["ours_first"],
+            "render": calls["render"][0], "ours": calls["ours"][0]}
+
+
+def measure(size: int = 64, spp: int = 16, fd_spp: int = 64, seeds: int = 4, steps=(0.005, 0.01, 0.02),
             with_mitsuba: bool = True, time_spp: int = 4) -> dict:
     """Every row of the table and the times, as JSON-ready data."""
     from dataclasses import replace
@@ -203,8 +295,8 @@ def measure(size: int = 64, spp: int = 16, fd_spp: int = 64, seeds: int = 4, ste
     interior, _ = ours(scene, target, boundary=False)
     timed = table_scene(size, time_spp)
     timed_target = render(_moved(timed, "spheres[0].center", None, np.array(TARGET_MOVE))).image
-    times = {"render": render_time(timed), "ours": ours(timed, timed_target)[1],
-             "interior": ours(timed, timed_target, boundary=False)[1]}
+    costs = cost(size, time_spp)
+    times = {name: statistics.median(costs["calls"][name]) for name in ("render", "ours", "interior")}
     columns = {}
     if with_mitsuba:
         for name, integrator, sampler in (("direct", "direct", None), ("projective", "direct_projective", None),
@@ -219,7 +311,7 @@ def measure(size: int = 64, spp: int = 16, fd_spp: int = 64, seeds: int = 4, ste
                          "fd": fd[key][0], "fd_spread": fd[key][1], "ours": full[key], "interior": interior[key],
                          **{name: column.get(key) for name, column in columns.items()}})
     return {"size": size, "spp": spp, "fd_spp": fd_spp, "seeds": seeds, "steps": list(steps), "rows": rows,
-            "times": times, "time_spp": time_spp}
+            "times": times, "time_spp": time_spp, "cost": costs}
 
 
 def _cell(value, fd):
@@ -244,17 +336,34 @@ def table(data: dict) -> str:
                      f"{_cell(row['ours'], fd)} | {_cell(row['interior'], fd)} | "
                      + " | ".join(_cell(row[n], fd) for n in names) + " |")
     times = data["times"]
-    parts = [f"a plain render (drjit, {data['time_spp'] ** 2} spp) {times['render']:.3g} s",
-             f"ours {times['ours']:.3g} s "
-             f"({times['ours'] / times['render']:.2g} × the render)",
-             f"the interior term alone {times['interior']:.3g} s ({times['interior'] / times['render']:.2g} ×)"]
-    parts += [f"{heads[n]} {times[n]:.3g} s" for n in names]
     lines.append("")
+    if "cost" in data:
+        c = data["cost"]
+        ratio, interior = c["ratio"], c["interior_ratio"]
+        parts = [f"a plain render (drjit, {data['time_spp'] ** 2} spp) {times['render']:.3g} s",
+                 f"ours {times['ours']:.3g} s, {ratio['median']:.2g} × the render "
+                 f"(from {ratio['min']:.2g} to {ratio['max']:.2g} × over {c['repeats']} interleaved rounds)",
+                 f"the interior term alone {interior['median']:.2g} ×"]
+        parts += [f"{heads[n]} {times[n]:.3g} s" for n in names]
+        first = "; ".join(f"{label}: the render {c[key]['render_first']:.2g} s, ours {c[key]['ours_first']:.2g} s"
+                          for key, label in (("cold", "empty kernel cache"), ("cached", "filled cache"))
+                          if key in c)
+        timing = (f"Time per gradient of the L2 loss in the centre, radius and direction, at {data['time_spp'] ** 2} "
+                  f"samples per pixel, warm (the median; Mitsuba's per field): " + "; ".join(parts)
+                  + (f". The first calls of a fresh process ({first})" if first else ""))
+    else:
+        parts = [f"a plain render (drjit, {data['time_spp'] ** 2} spp) {times['render']:.3g} s",
+                 f"ours {times['ours']:.3g} s ({times['ours'] / times['render']:.2g} × the render)",
+                 f"the interior term alone {times['interior']:.3g} s ({times['interior'] / times['render']:.2g} ×)"]
+        parts += [f"{heads[n]} {times[n]:.3g} s" for n in names]
+        timing = (f"Time per gradient at {data['time_spp'] ** 2} samples per pixel, for both losses' fields (median "
+                  f"of 3 warm calls; Mitsuba's per field): " + "; ".join(parts))
+    fd = (f"finite differences at steps {', '.join(map(str, data['steps']))} extrapolated to 0 (± half the "
+          f"difference of the two extrapolations)" if len(data["steps"]) == 3 else
+          f"finite differences at steps {', '.join(map(str, data['steps']))} (± half their difference)")
     lines.append(f"Table: {data['size']} × {data['size']} pixels, {data['spp']}² samples per pixel (Mitsuba: "
-                 f"{data['spp'] ** 2} per pixel, mean ± half the range over {data['seeds']} seeds); finite "
-                 f"differences at steps {', '.join(map(str, data['steps']))} (± half their difference). "
-                 f"Time per gradient at {data['time_spp'] ** 2} samples per pixel, for both losses' fields (median "
-                 f"of 3 warm calls; Mitsuba's per field): " + "; ".join(parts) + ".")
+                 f"{data['spp'] ** 2} per pixel, mean ± half the range over {data['seeds']} seeds); {fd}. "
+                 + timing + ".")
     return "\n".join(lines) + "\n"
 
 
