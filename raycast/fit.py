@@ -27,7 +27,7 @@ where it went, how far it moved over the last tenth of the steps (how still
 it ended) and the loss's gradient there (:meth:`Fit.report`).
 
 The gradient of a geometric field (a centre, a radius, a light's direction
-or position) includes the motion of silhouettes and shadow edges
+or position, the camera's position or angles) includes the motion of silhouettes and shadow edges
 (:func:`reference.gradient`), so a fit of the geometry converges where the
 image has occlusion and shadows.
 """
@@ -58,7 +58,7 @@ STEPS = 200
 #: Fields that must stay > 0 (others that are numbers >= 0 are clamped at 0; positions, centres
 #: and directions are free).
 _POSITIVE = ("radius",)
-_FREE_SIGN = ("center", "position", "direction")
+_FREE_SIGN = ("center", "position", "direction", "yaw", "pitch", "roll")
 
 
 @dataclass(frozen=True)

@@ -76,13 +76,21 @@ def world_from_camera_rotation(yaw: float, pitch: float, roll: float) -> np.ndar
     >>> np.round(world_from_camera_rotation(90.0, 0.0, 0.0)[:, 2], 12).tolist()
     [0.0, 1.0, 0.0]
     """
-    cy, sy = math.cos(math.radians(yaw)), math.sin(math.radians(yaw))
-    cp, sp = math.cos(math.radians(pitch)), math.sin(math.radians(pitch))
-    cr, sr = math.cos(math.radians(roll)), math.sin(math.radians(roll))
-    r_yaw = np.array([[1, 0, 0], [0, cy, sy], [0, -sy, cy]], dtype=np.float64)
-    r_pitch = np.array([[cp, 0, -sp], [0, 1, 0], [sp, 0, cp]], dtype=np.float64)
-    r_roll = np.array([[cr, -sr, 0], [sr, cr, 0], [0, 0, 1]], dtype=np.float64)
+    r_yaw, r_pitch, r_roll = (np.array(r, dtype=np.float64) for r in axis_rotations(
+        *(f(math.radians(angle)) for angle in (yaw, pitch, roll) for f in (math.cos, math.sin))))
     return r_yaw @ r_pitch @ r_roll
+
+
+def axis_rotations(cy, sy, cp, sp, cr, sr):
+    """``R_yaw``, ``R_pitch``, ``R_roll`` of :func:`world_from_camera_rotation` from the cosine and sine of
+    each angle, as nested tuples of plain arithmetic (any array type: the gradients' Dr.Jit values).
+
+    >>> axis_rotations(1.0, 0.0, 0.0, 1.0, 1.0, 0.0)[1]
+    ((0.0, 0, -1.0), (0, 1, 0), (1.0, 0, 0.0))
+    """
+    return (((1, 0, 0), (0, cy, sy), (0, -sy, cy)),
+            ((cp, 0, -sp), (0, 1, 0), (sp, 0, cp)),
+            ((cr, -sr, 0), (sr, cr, 0), (0, 0, 1)))
 
 
 def camera_from_world(camera: Camera) -> tuple[np.ndarray, np.ndarray]:

@@ -274,6 +274,56 @@ def test_the_camera_position_moves_every_curve():
     check(scene_of([FRONT, BACK], [LAMP], size=20), [("camera.position", 0)])
 
 
+def turned_scene(size=20, samples=64):
+    """The front and back spheres, a point light and a directional one, seen from a turned camera."""
+    return make_scene([FRONT, BACK], [LAMP, SUN],
+                      camera={"resolution": [size, size], "yaw": 2.0, "pitch": -3.0, "roll": 10.0},
+                      render={"backend": "drjit", "samples": samples, "shadows": True})
+
+
+def ramp(size):
+    """A loss ``sum(w * image)`` with weights that grow across the image, from 0.2 to 1.8 along the rows and
+    half that along the columns, and the weights: a roll turns the image about its centre, which leaves the
+    plain sum nearly as it was. (Weights that change from pixel to pixel at random leave central differences
+    percents of noise from the samples' lattice, at any step.)"""
+    u = np.linspace(-1, 1, size)
+    weights = np.broadcast_to((1 + 0.8 * u[:, None] + 0.4 * u[None, :])[..., None], (size, size, 3)).copy()
+    T = reference.drjit_backend.device.types("float64")
+    tensor = T.Tensor(weights)
+
+    def loss(image):
+        return dr.sum(image * tensor, axis=None).array
+
+    return loss, weights
+
+
+def test_the_cameras_angles_turn_every_curve():
+    """The yaw of a turned camera against central differences (the angles in degrees); the interior term
+    alone has its sign wrong."""
+    scene = turned_scene()
+    loss, weights = ramp(20)
+    check(scene, [("camera.yaw", 0)], steps=(0.2, 0.4), loss=loss, weights=weights)
+    _, interior = reference.gradient(scene, loss, ["camera.yaw"], boundary=False)
+    fd, _ = finite_difference(scene, "camera.yaw", 0, (0.2, 0.4), weights)
+    assert interior["camera.yaw"] * fd < 0
+
+
+@pytest.mark.slow
+def test_the_cameras_angles_every_field():
+    scene = turned_scene()
+    loss, weights = ramp(20)
+    check(scene, [("camera.pitch", 0)], steps=(0.2, 0.4), loss=loss, weights=weights)
+    check(scene, [("camera.roll", 0)], steps=(1.0, 2.0), loss=loss, weights=weights)  # a point 10 pixels out moves 0.2
+    check(scene, [("camera.position", 1)], loss=loss, weights=weights)
+
+
+def test_the_cameras_angles_are_refused_with_stripes():
+    striped = {"center": [0.0, 0.0, 4.0], "radius": 1.0,
+               "albedo": {"pattern": "stripes", "axis": [1.0, 0.3, 0.0], "count": 6, "low": 0.2, "high": 1.0}}
+    with pytest.raises(reference.errors.SceneError, match="camera.pitch.*stripes"):
+        reference.gradient(scene_of([striped], [SUN], size=8, samples=1), total, ["camera.pitch"])
+
+
 def test_many_spheres_through_the_culled_kernel():
     """Past 12 spheres the kernel culls by its grids (and the shadows by the light's grid): 14 spheres more,
     out of the view and away from the light, leave the image and every gradient as they were with the two

@@ -200,16 +200,19 @@ def test_the_report_says_what_the_loss_did_and_how_still_each_field_ended(tmp_pa
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("free, start", [
-    ("spheres[0].center", "[0.35, -0.05, 4.0]"),       # 0.32 off: under half the radius (0.35)
-    ("spheres[0].radius", "1.05"),                      # half the radius off
-    ("lights[0].direction", "[0.8, 0.4, -1.0]"),
+@pytest.mark.parametrize("free, start, rate", [
+    ("spheres[0].center", "[0.35, -0.05, 4.0]", []),       # 0.32 off: under half the radius (0.35)
+    ("spheres[0].radius", "1.05", []),                      # half the radius off
+    ("lights[0].direction", "[0.8, 0.4, -1.0]", []),
+    # 4 degrees: the front sphere 0.28 off as the universe turns; Adam's steps are about the learning rate,
+    # here in degrees, so it is larger
+    ("camera.yaw", "4.0", ["--lr", "0.3"]),
 ])
-def test_a_fit_of_the_geometry_converges_through_occlusion_and_a_shadow(tmp_path, free, start):
+def test_a_fit_of_the_geometry_converges_through_occlusion_and_a_shadow(tmp_path, free, start, rate):
     scene = occluded_scene(tmp_path)
     assert run("render", scene, "-o", tmp_path / "t.npz", *OCCLUDED) == 0
     assert run("fit", tmp_path / "t.npz", "--scene", scene, *OCCLUDED, "--set", f"{free}={start}", "--free", free,
-               "--out", tmp_path / "f.toml") == 0
+               *rate, "--out", tmp_path / "f.toml") == 0
     from reference.drjit_backend.gradients import field_value
 
     fitted = np.array(field_value(load_scene(tmp_path / "f.toml"), free))

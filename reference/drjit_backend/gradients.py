@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import math
 import re
 
 import drjit as dr
 import numpy as np
 
 from .. import camera as camera_rays
+from ..albedo import Stripes
 from ..errors import SceneError
 from ..scene import CameraSpaceScene, Scene
 from .device import Types, types
@@ -17,7 +19,9 @@ from .scene_arrays import Spheres
 #: The scene fields :func:`gradient` differentiates, by the last part of their dotted name.
 SPHERE_FIELDS = ("center", "radius", "albedo", "ambient", "lambert", "specular")
 LIGHT_FIELDS = ("color", "intensity", "direction", "position")
-CAMERA_FIELDS = ("specular_exponent", "position")
+CAMERA_FIELDS = ("specular_exponent", "position", "yaw", "pitch", "roll")
+#: The camera's angles (degrees): free, they turn the universe about the camera.
+ANGLES = ("yaw", "pitch", "roll")
 
 
 def split_field(field: str) -> tuple[str, int | None]:
@@ -126,16 +130,28 @@ class Parameters:
             for v in variable:
                 dr.enable_grad(v)
             self.variables[field.strip()] = variable
+        turned = [f"camera.{name}" for name in ANGLES if f"camera.{name}" in self.variables]
+        if turned and any(isinstance(channel, Stripes) for sphere in scene.spheres for channel in sphere.albedo):
+            raise SceneError(scene.source, turned[0], "not differentiable on a scene with stripes (their bands' "
+                             "axes turn with the camera, and the kernel takes them as constants)")
 
     def _get(self, field, default):
         return self.variables.get(field, default)
 
     def _camera_move(self, T: Types, dtype):
         """``point(p)`` and ``direction(d)``: world-space values to camera space, as Dr.Jit expressions (the
-        direction normalised), the camera's rotation and position opaque (one kernel whatever the camera)."""
+        direction normalised), the camera's rotation and position opaque (one kernel whatever the camera).
+        Where a camera field is free, its derivative is in them: ``R^T`` of the angles
+        (:func:`reference.camera.axis_rotations`), ``p - position``."""
         rotation, position = camera_rays.camera_from_world(self.scene.camera)
         rotation = [[dr.opaque(T.Float, dtype.type(rotation[i, j])) for j in range(3)] for i in range(3)]
         position = [dr.opaque(T.Float, dtype.type(position[j])) for j in range(3)]
+        if any(f"camera.{name}" in self.variables for name in ANGLES):
+            turned = self._rotation(T, dtype)
+            rotation = [[rotation[i][j] + grad_only(turned[j][i]) for j in range(3)] for i in range(3)]  # R^T
+        free = self.variables.get("camera.position")
+        if free is not None:
+            position = [p + grad_only(T.Float(v)) for p, v in zip(position, free)]
 
         def point(p):
             return [sum(rotation[i][j] * (T.Float(p[j]) - position[j]) for j in range(3)) for i in range(3)]
@@ -147,15 +163,24 @@ class Parameters:
 
         return point, direction
 
-    def _camera_shift(self, T: Types, dtype):
-        """Where ``camera.position`` is free: ``grad_only(-R^T position)``, the derivative of every camera-space
-        point with respect to it (the universe moves the other way); else ``None``."""
-        variable = self.variables.get("camera.position")
-        if variable is None:
-            return None
-        rotation, _ = camera_rays.camera_from_world(self.scene.camera)
-        rotation = [[dr.opaque(T.Float, dtype.type(rotation[i, j])) for j in range(3)] for i in range(3)]
-        return [grad_only(-sum(rotation[i][j] * T.Float(variable[j]) for j in range(3))) for i in range(3)]
+    def _rotation(self, T: Types, dtype):
+        """``R = R_yaw R_pitch R_roll`` as Dr.Jit expressions of the angles (degrees), the free ones the
+        variables, the others opaque."""
+        trig = []
+        for name in ANGLES:
+            angle = self.variables.get(f"camera.{name}", [dr.opaque(T.Float, dtype.type(getattr(self.scene.camera, name)))])
+            radians = T.Float(angle[0]) * (math.pi / 180)
+            trig += [dr.cos(radians), dr.sin(radians)]
+        r_yaw, r_pitch, r_roll = camera_rays.axis_rotations(*trig)
+
+        def product(a, b):
+            return [[sum(a[i][k] * b[k][j] for k in range(3)) for j in range(3)] for i in range(3)]
+
+        return product(product(r_yaw, r_pitch), r_roll)
+
+    def _camera_free(self) -> bool:
+        """Whether a camera field that moves the universe (its position or an angle) is free."""
+        return any(f"camera.{name}" in self.variables for name in ("position", *ANGLES))
 
     def moving(self) -> tuple[set, set]:
         """The spheres and lights (indices) whose geometry a requested field moves: their curves move."""
@@ -164,38 +189,41 @@ class Parameters:
             match = re.fullmatch(r"(spheres|lights)\[(\d+)\]\.(center|radius|direction|position)", field)
             if match:
                 (spheres if match[1] == "spheres" else lights).add(int(match[2]))
-        if "camera.position" in self.variables:  # the camera moves every curve
+        if self._camera_free():  # the camera moves every curve
             spheres, lights = set(range(len(self.scene.spheres))), set(range(len(self.scene.lights)))
         return spheres, lights
+
+    def _world(self, T: Types, dtype, field: str, value):
+        """The field's variable where it is free, else its world-space value, opaque."""
+        variable = self.variables.get(field)
+        return variable if variable is not None else [dr.opaque(T.Float, dtype.type(v)) for v in value]
 
     def camera_space(self, moved: CameraSpaceScene, T64: Types):
         """The camera-space geometry as float64 Dr.Jit values, ``(values, fixed)``: :class:`Geometry`
         accessors, ``values`` carrying the requested fields' gradients (``value + (e - detach(e))``),
         ``fixed`` the same values without."""
-        point, direction = self._camera_move(T64, np.dtype(np.float64))
+        dtype = np.dtype(np.float64)
+        point, direction = self._camera_move(T64, dtype)
+        camera = self._camera_free()
         carried = {}
-        for field, variable in self.variables.items():
-            match = re.fullmatch(r"(spheres|lights)\[(\d+)\]\.(center|radius|direction|position)", field)
-            if match is None:
-                continue
-            index, name = int(match[2]), match[3]
-            if name == "radius":
-                expression = [T64.Float(variable[0])]
-            else:
-                expression = (point if name in ("center", "position") else direction)(variable)
-            carried[(name, index)] = [grad_only(e) for e in expression]
-        shift = self._camera_shift(T64, np.dtype(np.float64))
-        if shift is not None:
-            moving = [("center", j) for j in range(len(moved.spheres))] + [
-                ("position", j) for j, light in enumerate(moved.lights) if light.position is not None]
-            for key in moving:
-                carried[key] = [c + s for c, s in zip(carried.get(key, (0, 0, 0)), shift)]
+        for j, sphere in enumerate(self.scene.spheres):
+            field = f"spheres[{j}].center"
+            if camera or field in self.variables:
+                carried[("center", j)] = [grad_only(e) for e in point(self._world(T64, dtype, field, sphere.center))]
+            if f"spheres[{j}].radius" in self.variables:
+                carried[("radius", j)] = [grad_only(T64.Float(self.variables[f"spheres[{j}].radius"][0]))]
+        for index, light in enumerate(self.scene.lights):
+            for name, transform, value in (("direction", direction, light.direction),
+                                           ("position", point, light.position)):
+                field = f"lights[{index}].{name}"
+                if value is not None and (camera or field in self.variables):
+                    carried[(name, index)] = [grad_only(e) for e in transform(self._world(T64, dtype, field, value))]
         return Geometry(moved, T64, carried), Geometry(moved, T64, {})
 
     def attach(self, moved: CameraSpaceScene, spheres: Spheres, T: Types) -> dict:
         dtype = np.dtype(moved.render.precision)
         point, direction = self._camera_move(T, dtype)
-        shift = self._camera_shift(T, dtype)
+        camera = self._camera_free()
 
         lane = dr.arange(T.UInt, spheres.count + 1)
         out = {}
@@ -208,7 +236,7 @@ class Parameters:
                     return array + dr.select(lane == index, grad_only(expression), 0)
 
                 if name == "center":
-                    spheres.center = [add(a, e) for a, e in zip(spheres.center, point(variable))]
+                    continue  # with every centre the camera moves, below
                 elif name == "radius":
                     spheres.radius = add(spheres.radius, variable[0])
                 elif name == "albedo":
@@ -218,7 +246,11 @@ class Parameters:
             elif field == "camera.specular_exponent":
                 value = dr.opaque(T.Float, np.dtype(moved.render.precision).type(moved.camera.specular_exponent))
                 out[field] = value + grad_only(variable[0])
-        dtype = np.dtype(moved.render.precision)
+        for j, sphere in enumerate(self.scene.spheres):
+            field = f"spheres[{j}].center"
+            if camera or field in self.variables:
+                moving = [grad_only(e) for e in point(self._world(T, dtype, field, sphere.center))]
+                spheres.center = [a + dr.select(lane == j, e, 0) for a, e in zip(spheres.center, moving)]
         for index, light in enumerate(moved.lights):
             original = self.scene.lights[index]
             color = self._get(f"lights[{index}].color", None)
@@ -228,17 +260,12 @@ class Parameters:
                 intensity = (intensity or [dr.opaque(T.Float, dtype.type(original.intensity))])[0]
                 out[f"lights[{index}].rgb"] = tuple(dr.opaque(T.Float, v) + grad_only(c * intensity)
                                                     for v, c in zip(np.asarray(light.rgb, dtype), color))
-            for name, transform, value in (("direction", direction, light.direction), ("position", point, light.position)):
-                variable = self._get(f"lights[{index}].{name}", None)
-                if variable is not None:
-                    out[f"lights[{index}].{name}"] = tuple(dr.opaque(T.Float, dtype.type(v)) + grad_only(e)
-                                                          for v, e in zip(value, transform(variable)))
-            if shift is not None and light.position is not None:  # a camera move moves every point light
-                own = out.get(f"lights[{index}].position") or tuple(dr.opaque(T.Float, dtype.type(v))
-                                                                    for v in light.position)
-                out[f"lights[{index}].position"] = tuple(o + s for o, s in zip(own, shift))
-        if shift is not None:  # and every sphere
-            spheres.center = [a + s for a, s in zip(spheres.center, shift)]
+            for name, transform, value, world in (("direction", direction, light.direction, original.direction),
+                                                  ("position", point, light.position, original.position)):
+                field = f"lights[{index}].{name}"
+                if value is not None and (camera or field in self.variables):  # a camera move moves every light
+                    out[field] = tuple(dr.opaque(T.Float, dtype.type(v)) + grad_only(e)
+                                       for v, e in zip(value, transform(self._world(T, dtype, field, world))))
         # every differentiated value as wide as the kernel: the reverse pass is then one kernel (a value of one
         # entry takes its derivative by a reduction of its own, which runs the whole pass again)
         n, m = moved.camera.resolution
@@ -302,7 +329,8 @@ def gradient(scene: Scene, loss, fields, *, where: str | None = None, boundary: 
         Dotted fields as in ``--set``: ``spheres[i].center``, ``.radius``,
         ``.albedo`` (constant), ``.ambient``, ``.lambert``, ``.specular``;
         ``lights[i].color``, ``.intensity``, ``.direction``, ``.position``;
-        ``camera.specular_exponent``, ``camera.position``; or one component of a list field
+        ``camera.specular_exponent``, ``camera.position``, ``camera.yaw``,
+        ``.pitch``, ``.roll`` (degrees; not on a scene with stripes); or one component of a list field
         (``spheres[0].center[0]``). World space, as in the scene file; a
         direction's derivative is that of the normalised direction.
     boundary : bool
