@@ -292,18 +292,24 @@ class Shading:
                              self.scene, self.spheres, self.numerics)
         return out * self.scale
 
-    def jump(self, s, normal, side):
+    def jump(self, s, normal, side, silhouette):
         """The jump of the radiance across the curve at the points ``s``, ``L(F > 0) - L(F < 0)``, ``(K, 3)``.
 
-        On a sphere's side of its silhouette the normal turns as the square
-        root of the distance ``e`` to it (the radiance is ``L0 + a sqrt(e) +
-        O(e)``), so the radiance at ``e`` and at ``4e`` is extrapolated to the
-        curve: ``L0 = 2 L(e) - L(4e) + O(e)``, on either side (where the side is
-        smooth, the same extrapolation is off by ``O(e)``).
+        On a sphere's side of its silhouette (``F > 0`` where ``silhouette``,
+        a ``(K,)`` mask, is true) the normal turns as the square root of the
+        distance ``e`` to it (the radiance is ``L0 + a sqrt(e) + O(e)``), so
+        the radiance at ``e`` and at ``4e`` is extrapolated to the curve:
+        ``L0 = 2 L(e) - L(4e) + O(e)``. Every other side is smooth up to the
+        curve (the other side of a silhouette, either side of the other
+        curves), and its radiance at ``e`` is ``L0 + O(e)`` alone.
         """
-        offsets = [sign * k * side * normal for sign in (1, -1) for k in (1, 4)]
-        plus_near, plus_far, minus_near, minus_far = np.split(self.at(np.concatenate([s + o for o in offsets])), 4)
-        return (2 * plus_near - plus_far) - (2 * minus_near - minus_far)  # one call: the shading's cost is per call
+        k = len(s)
+        curved = np.flatnonzero(silhouette)
+        values = self.at(np.concatenate([s + side * normal, s - side * normal,
+                                         s[curved] + 4 * side * normal[curved]]))  # one call: its cost is per call
+        plus, minus = values[:k].copy(), values[k:2 * k]
+        plus[curved] = 2 * plus[curved] - values[2 * k:]
+        return plus - minus
 
 
 #: Rounds of the search that places a junction along a curve, each cutting its interval in :data:`SECTIONS`
@@ -417,7 +423,8 @@ def boundary_loss(moved, values, fixed, image_grad: np.ndarray, T64, spheres: se
         states.append((ok, norm, gradient / norm[:, None]))
     # every curve's jumps at once
     s = np.concatenate([curve.s for curve in found])
-    jumps = shading.jump(s, np.concatenate([normal for _, _, normal in states]), side)
+    silhouette = np.concatenate([np.full(len(curve.s), curve.kind == "silhouette") for curve in found])
+    jumps = shading.jump(s, np.concatenate([normal for _, _, normal in states]), side, silhouette)
     ends = np.cumsum([len(curve.s) for curve in found])[:-1]
     pairs = []
     for curve, (ok, norm, normal), jump in zip(found, states, np.split(jumps, ends)):
