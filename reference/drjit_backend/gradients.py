@@ -79,7 +79,9 @@ def grad_only(expression):
 class Geometry:
     """The camera-space spheres and lights of ``moved`` as float64 Dr.Jit values (opaque: one kernel whatever
     the scene), for the boundary term's curves (:mod:`reference.drjit_backend.boundary`); ``carried`` adds
-    gradients, per ``(name, index)``: ``center``, ``radius`` (spheres), ``direction``, ``position`` (lights)."""
+    gradients, per ``(name, index)``: ``center``, ``radius`` (spheres), ``direction``, ``position`` (lights),
+    each a list of values or a function that makes it, called where a curve first asks (a camera move
+    carries every sphere's, and a scene's curves touch few of them)."""
 
     def __init__(self, moved: CameraSpaceScene, T64: Types, carried: dict):
         self.moved, self.T64, self.carried = moved, T64, carried
@@ -91,7 +93,11 @@ class Geometry:
             self._opaque[key] = [dr.opaque(self.T64.Float, float(v)) for v in values]
         base = self._opaque[key]
         extra = self.carried.get((name, index))
-        return base if extra is None else [b + e for b, e in zip(base, extra)]
+        if extra is None:
+            return base
+        if callable(extra):  # made once, where a curve first asks
+            extra = self.carried[(name, index)] = extra()
+        return [b + e for b, e in zip(base, extra)]
 
     def center(self, j):
         return tuple(self._value("center", j, self.moved.spheres[j].center))
@@ -205,19 +211,23 @@ class Parameters:
         dtype = np.dtype(np.float64)
         point, direction = self._camera_move(T64, dtype)
         camera = self._camera_free()
-        carried = {}
+        carried = {}  # (name, index) -> a function making the gradient's part, called for the curves' spheres only
+
+        def part(transform, field, value):
+            return lambda: [grad_only(e) for e in transform(self._world(T64, dtype, field, value))]
+
         for j, sphere in enumerate(self.scene.spheres):
             field = f"spheres[{j}].center"
             if camera or field in self.variables:
-                carried[("center", j)] = [grad_only(e) for e in point(self._world(T64, dtype, field, sphere.center))]
+                carried[("center", j)] = part(point, field, sphere.center)
             if f"spheres[{j}].radius" in self.variables:
-                carried[("radius", j)] = [grad_only(T64.Float(self.variables[f"spheres[{j}].radius"][0]))]
+                carried[("radius", j)] = part(lambda r: [T64.Float(r[0])], f"spheres[{j}].radius", (sphere.radius,))
         for index, light in enumerate(self.scene.lights):
             for name, transform, value in (("direction", direction, light.direction),
                                            ("position", point, light.position)):
                 field = f"lights[{index}].{name}"
                 if value is not None and (camera or field in self.variables):
-                    carried[(name, index)] = [grad_only(e) for e in transform(self._world(T64, dtype, field, value))]
+                    carried[(name, index)] = part(transform, field, value)
         return Geometry(moved, T64, carried), Geometry(moved, T64, {})
 
     def attach(self, moved: CameraSpaceScene, spheres: Spheres, T: Types) -> dict:
@@ -246,11 +256,20 @@ class Parameters:
             elif field == "camera.specular_exponent":
                 value = dr.opaque(T.Float, np.dtype(moved.render.precision).type(moved.camera.specular_exponent))
                 out[field] = value + grad_only(variable[0])
-        for j, sphere in enumerate(self.scene.spheres):
-            field = f"spheres[{j}].center"
-            if camera or field in self.variables:
-                moving = [grad_only(e) for e in point(self._world(T, dtype, field, sphere.center))]
-                spheres.center = [a + dr.select(lane == j, e, 0) for a, e in zip(spheres.center, moving)]
+        if camera:  # every centre moves: the world's centres as columns, the free ones' variables in them
+            world = [T.Float(np.append([sphere.center[i] for sphere in self.scene.spheres], 0).astype(dtype))
+                     for i in range(3)]
+            for j in range(len(self.scene.spheres)):
+                free = self.variables.get(f"spheres[{j}].center")
+                if free is not None:
+                    world = [w + dr.select(lane == j, grad_only(T.Float(v)), 0) for w, v in zip(world, free)]
+            spheres.center = [a + grad_only(e) for a, e in zip(spheres.center, point(world))]
+        else:
+            for j in range(len(self.scene.spheres)):
+                free = self.variables.get(f"spheres[{j}].center")
+                if free is not None:
+                    spheres.center = [a + dr.select(lane == j, grad_only(e), 0)
+                                      for a, e in zip(spheres.center, point(free))]
         for index, light in enumerate(moved.lights):
             original = self.scene.lights[index]
             color = self._get(f"lights[{index}].color", None)
