@@ -208,9 +208,11 @@ def test_occlusion_and_a_directional_shadow_every_field():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="the silhouette correction integrates along lines of constant y only: at "
-                   "the top and bottom of the large sphere's silhouette, where the lines are tangent to it, the "
-                   "interior term's sampling error is left (ours 5.30 against 5.48 +- 0.04 measured)")
+@pytest.mark.xfail(strict=True, reason="ours 5.30 against central differences that do not converge in the step: "
+                   "5.32, 5.44, 5.52, 5.62, 5.91 at 0.08, 0.04, 0.02, 0.01, 0.005 (the sphere at z = 9 moves its "
+                   "silhouette 0.013 pixels for 0.005, under the lattice's 1/64 pixel); a silhouette correction "
+                   "along the columns as well as the rows (each weighted by the silhouette normal's share) moved "
+                   "ours to 5.29, so the gap is not the rows' tangency at the top and bottom alone")
 def test_the_large_spheres_y_where_the_silhouette_correction_does_not_reach():
     check(scene_of([FRONT, BACK], [SUN]), [("spheres[1].center", 1)])
 
