@@ -20,7 +20,7 @@ def lit(p, n, w_light, distance, which, spheres: SphereArrays, light, filtered: 
     ``filtered = False``: every segment by the stable test alone (the same verdicts).
     """
     unblocked = np.asarray(dot(n, w_light) > 0)
-    for index in blockers(np.stack(p, axis=-1)[unblocked], light, spheres):
+    for index in blockers(np.stack(_rows(p, unblocked), axis=-1), light, spheres):
         others = unblocked & shadow.may_shadow(index, which)
         if others.any():
             blocked = segment(_rows(p, others), _rows(w_light, others), _rows([distance], others)[0],
@@ -56,5 +56,8 @@ def segment(origin, direction, t_max, center, r, filtered: bool = True) -> np.nd
 
 
 def _rows(vector, mask):
-    """The entries ``mask`` of each component (a component every hit shares stays as it is)."""
+    """The entries ``mask`` of each component (a component every hit shares stays as it is; every entry kept:
+    the components themselves)."""
+    if mask.all():
+        return tuple(vector)
     return tuple(c[mask] if np.ndim(c) else c for c in vector)
