@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import math
 import re
 
 import drjit as dr
 import numpy as np
 
 from .. import camera as camera_rays
+from ..albedo import Stripes
 from ..errors import SceneError
 from ..scene import CameraSpaceScene, Scene
 from .device import Types, types
@@ -17,7 +19,9 @@ from .scene_arrays import Spheres
 #: The scene fields :func:`gradient` differentiates, by the last part of their dotted name.
 SPHERE_FIELDS = ("center", "radius", "albedo", "ambient", "lambert", "specular")
 LIGHT_FIELDS = ("color", "intensity", "direction", "position")
-CAMERA_FIELDS = ("specular_exponent", "position")
+CAMERA_FIELDS = ("specular_exponent", "position", "yaw", "pitch", "roll")
+#: The camera's angles (degrees): free, they turn the universe about the camera.
+ANGLES = ("yaw", "pitch", "roll")
 
 
 def split_field(field: str) -> tuple[str, int | None]:
@@ -75,15 +79,25 @@ def grad_only(expression):
 class Geometry:
     """The camera-space spheres and lights of ``moved`` as float64 Dr.Jit values (opaque: one kernel whatever
     the scene), for the boundary term's curves (:mod:`reference.drjit_backend.boundary`); ``carried`` adds
-    gradients, per ``(name, index)``: ``center``, ``radius`` (spheres), ``direction``, ``position`` (lights)."""
+    gradients, per ``(name, index)``: ``center``, ``radius`` (spheres), ``direction``, ``position`` (lights),
+    each a list of values or a function that makes it, called where a curve first asks (a camera move
+    carries every sphere's, and a scene's curves touch few of them)."""
 
     def __init__(self, moved: CameraSpaceScene, T64: Types, carried: dict):
         self.moved, self.T64, self.carried = moved, T64, carried
+        self._opaque = {}
 
     def _value(self, name, index, values):
-        base = [dr.opaque(self.T64.Float, float(v)) for v in values]
+        key = (name, index)
+        if key not in self._opaque:  # each made once: an opaque value is a copy to memory
+            self._opaque[key] = [dr.opaque(self.T64.Float, float(v)) for v in values]
+        base = self._opaque[key]
         extra = self.carried.get((name, index))
-        return base if extra is None else [b + e for b, e in zip(base, extra)]
+        if extra is None:
+            return base
+        if callable(extra):  # made once, where a curve first asks
+            extra = self.carried[(name, index)] = extra()
+        return [b + e for b, e in zip(base, extra)]
 
     def center(self, j):
         return tuple(self._value("center", j, self.moved.spheres[j].center))
@@ -122,16 +136,28 @@ class Parameters:
             for v in variable:
                 dr.enable_grad(v)
             self.variables[field.strip()] = variable
+        turned = [f"camera.{name}" for name in ANGLES if f"camera.{name}" in self.variables]
+        if turned and any(isinstance(channel, Stripes) for sphere in scene.spheres for channel in sphere.albedo):
+            raise SceneError(scene.source, turned[0], "not differentiable on a scene with stripes (their bands' "
+                             "axes turn with the camera, and the kernel takes them as constants)")
 
     def _get(self, field, default):
         return self.variables.get(field, default)
 
     def _camera_move(self, T: Types, dtype):
         """``point(p)`` and ``direction(d)``: world-space values to camera space, as Dr.Jit expressions (the
-        direction normalised), the camera's rotation and position opaque (one kernel whatever the camera)."""
+        direction normalised), the camera's rotation and position opaque (one kernel whatever the camera).
+        Where a camera field is free, its derivative is in them: ``R^T`` of the angles
+        (:func:`reference.camera.axis_rotations`), ``p - position``."""
         rotation, position = camera_rays.camera_from_world(self.scene.camera)
         rotation = [[dr.opaque(T.Float, dtype.type(rotation[i, j])) for j in range(3)] for i in range(3)]
         position = [dr.opaque(T.Float, dtype.type(position[j])) for j in range(3)]
+        if any(f"camera.{name}" in self.variables for name in ANGLES):
+            turned = self._rotation(T, dtype)
+            rotation = [[rotation[i][j] + grad_only(turned[j][i]) for j in range(3)] for i in range(3)]  # R^T
+        free = self.variables.get("camera.position")
+        if free is not None:
+            position = [p + grad_only(T.Float(v)) for p, v in zip(position, free)]
 
         def point(p):
             return [sum(rotation[i][j] * (T.Float(p[j]) - position[j]) for j in range(3)) for i in range(3)]
@@ -143,15 +169,24 @@ class Parameters:
 
         return point, direction
 
-    def _camera_shift(self, T: Types, dtype):
-        """Where ``camera.position`` is free: ``grad_only(-R^T position)``, the derivative of every camera-space
-        point with respect to it (the universe moves the other way); else ``None``."""
-        variable = self.variables.get("camera.position")
-        if variable is None:
-            return None
-        rotation, _ = camera_rays.camera_from_world(self.scene.camera)
-        rotation = [[dr.opaque(T.Float, dtype.type(rotation[i, j])) for j in range(3)] for i in range(3)]
-        return [grad_only(-sum(rotation[i][j] * T.Float(variable[j]) for j in range(3))) for i in range(3)]
+    def _rotation(self, T: Types, dtype):
+        """``R = R_yaw R_pitch R_roll`` as Dr.Jit expressions of the angles (degrees), the free ones the
+        variables, the others opaque."""
+        trig = []
+        for name in ANGLES:
+            angle = self.variables.get(f"camera.{name}", [dr.opaque(T.Float, dtype.type(getattr(self.scene.camera, name)))])
+            radians = T.Float(angle[0]) * (math.pi / 180)
+            trig += [dr.cos(radians), dr.sin(radians)]
+        r_yaw, r_pitch, r_roll = camera_rays.axis_rotations(*trig)
+
+        def product(a, b):
+            return [[sum(a[i][k] * b[k][j] for k in range(3)) for j in range(3)] for i in range(3)]
+
+        return product(product(r_yaw, r_pitch), r_roll)
+
+    def _camera_free(self) -> bool:
+        """Whether a camera field that moves the universe (its position or an angle) is free."""
+        return any(f"camera.{name}" in self.variables for name in ("position", *ANGLES))
 
     def moving(self) -> tuple[set, set]:
         """The spheres and lights (indices) whose geometry a requested field moves: their curves move."""
@@ -160,38 +195,45 @@ class Parameters:
             match = re.fullmatch(r"(spheres|lights)\[(\d+)\]\.(center|radius|direction|position)", field)
             if match:
                 (spheres if match[1] == "spheres" else lights).add(int(match[2]))
-        if "camera.position" in self.variables:  # the camera moves every curve
+        if self._camera_free():  # the camera moves every curve
             spheres, lights = set(range(len(self.scene.spheres))), set(range(len(self.scene.lights)))
         return spheres, lights
+
+    def _world(self, T: Types, dtype, field: str, value):
+        """The field's variable where it is free, else its world-space value, opaque."""
+        variable = self.variables.get(field)
+        return variable if variable is not None else [dr.opaque(T.Float, dtype.type(v)) for v in value]
 
     def camera_space(self, moved: CameraSpaceScene, T64: Types):
         """The camera-space geometry as float64 Dr.Jit values, ``(values, fixed)``: :class:`Geometry`
         accessors, ``values`` carrying the requested fields' gradients (``value + (e - detach(e))``),
         ``fixed`` the same values without."""
-        point, direction = self._camera_move(T64, np.dtype(np.float64))
-        carried = {}
-        for field, variable in self.variables.items():
-            match = re.fullmatch(r"(spheres|lights)\[(\d+)\]\.(center|radius|direction|position)", field)
-            if match is None:
-                continue
-            index, name = int(match[2]), match[3]
-            if name == "radius":
-                expression = [T64.Float(variable[0])]
-            else:
-                expression = (point if name in ("center", "position") else direction)(variable)
-            carried[(name, index)] = [grad_only(e) for e in expression]
-        shift = self._camera_shift(T64, np.dtype(np.float64))
-        if shift is not None:
-            moving = [("center", j) for j in range(len(moved.spheres))] + [
-                ("position", j) for j, light in enumerate(moved.lights) if light.position is not None]
-            for key in moving:
-                carried[key] = [c + s for c, s in zip(carried.get(key, (0, 0, 0)), shift)]
+        dtype = np.dtype(np.float64)
+        point, direction = self._camera_move(T64, dtype)
+        camera = self._camera_free()
+        carried = {}  # (name, index) -> a function making the gradient's part, called for the curves' spheres only
+
+        def part(transform, field, value):
+            return lambda: [grad_only(e) for e in transform(self._world(T64, dtype, field, value))]
+
+        for j, sphere in enumerate(self.scene.spheres):
+            field = f"spheres[{j}].center"
+            if camera or field in self.variables:
+                carried[("center", j)] = part(point, field, sphere.center)
+            if f"spheres[{j}].radius" in self.variables:
+                carried[("radius", j)] = part(lambda r: [T64.Float(r[0])], f"spheres[{j}].radius", (sphere.radius,))
+        for index, light in enumerate(self.scene.lights):
+            for name, transform, value in (("direction", direction, light.direction),
+                                           ("position", point, light.position)):
+                field = f"lights[{index}].{name}"
+                if value is not None and (camera or field in self.variables):
+                    carried[(name, index)] = part(transform, field, value)
         return Geometry(moved, T64, carried), Geometry(moved, T64, {})
 
     def attach(self, moved: CameraSpaceScene, spheres: Spheres, T: Types) -> dict:
         dtype = np.dtype(moved.render.precision)
         point, direction = self._camera_move(T, dtype)
-        shift = self._camera_shift(T, dtype)
+        camera = self._camera_free()
 
         lane = dr.arange(T.UInt, spheres.count + 1)
         out = {}
@@ -204,7 +246,7 @@ class Parameters:
                     return array + dr.select(lane == index, grad_only(expression), 0)
 
                 if name == "center":
-                    spheres.center = [add(a, e) for a, e in zip(spheres.center, point(variable))]
+                    continue  # with every centre the camera moves, below
                 elif name == "radius":
                     spheres.radius = add(spheres.radius, variable[0])
                 elif name == "albedo":
@@ -214,7 +256,20 @@ class Parameters:
             elif field == "camera.specular_exponent":
                 value = dr.opaque(T.Float, np.dtype(moved.render.precision).type(moved.camera.specular_exponent))
                 out[field] = value + grad_only(variable[0])
-        dtype = np.dtype(moved.render.precision)
+        if camera:  # every centre moves: the world's centres as columns, the free ones' variables in them
+            world = [T.Float(np.append([sphere.center[i] for sphere in self.scene.spheres], 0).astype(dtype))
+                     for i in range(3)]
+            for j in range(len(self.scene.spheres)):
+                free = self.variables.get(f"spheres[{j}].center")
+                if free is not None:
+                    world = [w + dr.select(lane == j, grad_only(T.Float(v)), 0) for w, v in zip(world, free)]
+            spheres.center = [a + grad_only(e) for a, e in zip(spheres.center, point(world))]
+        else:
+            for j in range(len(self.scene.spheres)):
+                free = self.variables.get(f"spheres[{j}].center")
+                if free is not None:
+                    spheres.center = [a + dr.select(lane == j, grad_only(e), 0)
+                                      for a, e in zip(spheres.center, point(free))]
         for index, light in enumerate(moved.lights):
             original = self.scene.lights[index]
             color = self._get(f"lights[{index}].color", None)
@@ -224,18 +279,24 @@ class Parameters:
                 intensity = (intensity or [dr.opaque(T.Float, dtype.type(original.intensity))])[0]
                 out[f"lights[{index}].rgb"] = tuple(dr.opaque(T.Float, v) + grad_only(c * intensity)
                                                     for v, c in zip(np.asarray(light.rgb, dtype), color))
-            for name, transform, value in (("direction", direction, light.direction), ("position", point, light.position)):
-                variable = self._get(f"lights[{index}].{name}", None)
-                if variable is not None:
-                    out[f"lights[{index}].{name}"] = tuple(dr.opaque(T.Float, dtype.type(v)) + grad_only(e)
-                                                          for v, e in zip(value, transform(variable)))
-            if shift is not None and light.position is not None:  # a camera move moves every point light
-                own = out.get(f"lights[{index}].position") or tuple(dr.opaque(T.Float, dtype.type(v))
-                                                                    for v in light.position)
-                out[f"lights[{index}].position"] = tuple(o + s for o, s in zip(own, shift))
-        if shift is not None:  # and every sphere
-            spheres.center = [a + s for a, s in zip(spheres.center, shift)]
-        return out
+            for name, transform, value, world in (("direction", direction, light.direction, original.direction),
+                                                  ("position", point, light.position, original.position)):
+                field = f"lights[{index}].{name}"
+                if value is not None and (camera or field in self.variables):  # a camera move moves every light
+                    out[field] = tuple(dr.opaque(T.Float, dtype.type(v)) + grad_only(e)
+                                       for v, e in zip(value, transform(self._world(T, dtype, field, world))))
+        # every differentiated value as wide as the kernel: the reverse pass is then one kernel (a value of one
+        # entry takes its derivative by a reduction of its own, which runs the whole pass again)
+        n, m = moved.camera.resolution
+        width = n * m * moved.render.samples ** 2
+        spheres.read_wide(width)
+        zero = dr.zeros(T.UInt, width)
+
+        def wide(value):
+            return dr.gather(T.Float, value, zero) if dr.grad_enabled(value) else value
+
+        return {key: tuple(wide(v) for v in value) if isinstance(value, tuple) else wide(value)
+                for key, value in out.items()}
 
     def settle(self) -> None:
         """Evaluate every field's gradient as it stands (``dr.eval``)."""
@@ -287,7 +348,8 @@ def gradient(scene: Scene, loss, fields, *, where: str | None = None, boundary: 
         Dotted fields as in ``--set``: ``spheres[i].center``, ``.radius``,
         ``.albedo`` (constant), ``.ambient``, ``.lambert``, ``.specular``;
         ``lights[i].color``, ``.intensity``, ``.direction``, ``.position``;
-        ``camera.specular_exponent``, ``camera.position``; or one component of a list field
+        ``camera.specular_exponent``, ``camera.position``, ``camera.yaw``,
+        ``.pitch``, ``.roll`` (degrees; not on a scene with stripes); or one component of a list field
         (``spheres[0].center[0]``). World space, as in the scene file; a
         direction's derivative is that of the normalised direction.
     boundary : bool
@@ -315,7 +377,7 @@ def gradient(scene: Scene, loss, fields, *, where: str | None = None, boundary: 
     (:mod:`reference.drjit_backend.boundary`, the curves in closed form in
     :mod:`reference.equations.edges`), by a deterministic quadrature.
     """
-    from .boundary import boundary_loss, silhouette_correction
+    from .boundary import Shading, boundary_loss, silhouette_correction
 
     T = types(scene.render.precision, where)
     params = Parameters(scene, fields, T)
@@ -333,8 +395,8 @@ def gradient(scene: Scene, loss, fields, *, where: str | None = None, boundary: 
         n, m = scene.camera.resolution
         per_pixel = np.asarray(per_pixel.numpy(), np.float64).reshape(n, m, 3)[::-1]  # render orientation
         values, fixed = params.camera_space(moved, types("float64", where))
-        settle = params.settle
-        boundary_loss(moved, values, fixed, per_pixel, types("float64", where), spheres, lights, settle)
+        settle, shading = params.settle, Shading(moved)
+        boundary_loss(moved, values, fixed, per_pixel, types("float64", where), spheres, lights, settle, shading)
         silhouette_correction(moved, values, per_pixel, types("float64", where), spheres, scene.render.samples,
-                              settle)
+                              settle, shading)
     return float(value.numpy().ravel()[0]), params.gradients()
