@@ -462,7 +462,9 @@ def exceptions_table(geometry_rows: list[dict] | None, shading_rows: list[dict])
              "near clip": ("a hit closer than Mitsuba's near clip", "within twice the near-clip distance"),
              "camera inside sphere": ("the camera inside a sphere: Mitsuba sees its inside wall, the report culls it",
                                       "not compared in Mitsuba's `aov` render; compared ray by ray and by the "
-                                      "shading check, both stepping over back faces")}
+                                      "shading check, both stepping over back faces"),
+             "camera on surface": ("the camera on a sphere's surface within rounding",
+                                   "a root within its computed bound E_t of the rays' start")}
     for reason, (what, treatment) in words.items():
         for comparison, name in ((2, "geometry: our rays"), (3, "geometry: Mitsuba's render")):
             counts = {r["scene"]: by_cause(r)[reason][comparison - 2] for r in geometry_rows}
@@ -475,10 +477,12 @@ def exceptions_table(geometry_rows: list[dict] | None, shading_rows: list[dict])
             ("explained_shadow_boundary", "a shadow segment within its bound of a blocker's silhouette",
              "within the bound plus that light's whole term"),
             ("explained_grazing", "a light at the sphere's terminator", "within the bound plus that light's whole term"),
+            ("explained_stripe_edge", "a stripe band edge within the normal's bound",
+             "within the bound plus the albedo's jump times the most it multiplies"),
             ("shadow_pixels_changed", "shadows forced on (Mitsuba's `direct`) in a scene without shadows",
              "compared with shadows on; `direct` is chosen only where this is 0")):
         add(what, "shading: pixel centres" if field != "shadow_pixels_changed" else "shading: z-test",
-            {r["scene"]: r[field] or 0 for r in compared}, treatment)
+            {r["scene"]: r.get(field) or 0 for r in compared}, treatment)
     pixels = {r["scene"]: r["pixels"] for r in geometry_rows}
     for r in shading_rows:
         if "skipped" in r:
