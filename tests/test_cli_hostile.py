@@ -355,11 +355,14 @@ def test_every_format_stays_under_1_gib_at_4096(suffix):
 def test_bench_records_the_command_memory_in_its_schema():
     from validation import bench
 
-    row = {"format": ".png", "resolution": 16, "backend": "numpy", "kernel_cache": "none", "seconds": 1.0,
-           "compile_seconds": 0.0, "kernels": 0, "cache_hits": 0, "peak_memory_bytes": 2**31}
+    row = {"format": ".png", "resolution": 16, "backend": "numpy", "kernel_cache": "none", "post": "",
+           "seconds": 1.0, "compile_seconds": 0.0, "kernels": 0, "cache_hits": 0, "peak_memory_bytes": 2**31}
     assert bench.SCALING["render_command"].check(row) is row
-    assert [t["status"] for t in bench.command_targets([row, {**row, "peak_memory_bytes": 2**29}])] == [
-        "short", "pass"]
+    bloom = {**row, "post": "bloom", "backend": "drjit", "kernel_cache": "warm", "peak_memory_bytes": 2**29}
+    targets = bench.command_targets([row, bloom])
+    assert [t["status"] for t in targets] == ["short", "pass"]
+    assert [t["name"] for t in targets] == ["render_command_peak_memory_gib_png_16",
+                                            "render_command_peak_memory_gib_png_16_bloom_drjit_warm"]
 
 
 # --- the property: any document, valid or hostile, ends in exit 0 with a file or exit 2 with one line -----

@@ -243,6 +243,7 @@ SCALING = {
         Field("format", TEXT, "the output file's suffix: .png, .exr or .npz"),
         Field("resolution", NUMBER, "image side, pixels (Fig 1, shadows on)"),
         Field("backend", TEXT, "render.backend: numpy or drjit"),
+        Field("post", TEXT, "the render.post step applied, a name of COMMAND_POSTS (blur, bloom), or empty for none"),
         Field("kernel_cache", TEXT, "the drjit backend's on-disk kernel cache (~/.drjit) at the start: empty "
                                     "(a fresh HOME) or warm (the same HOME, after one run); none for numpy"),
         Field("seconds", NUMBER, "wall seconds of the fresh process, interpreter start-up included"),
@@ -706,6 +707,9 @@ print(json.dumps({"code": code, "peak": high_water(), "kernels": len(kernels),
 """
 #: The output formats whose ``raycast render`` peak memory is measured (series ``render_command``).
 COMMAND_FORMATS = (".png", ".exr", ".npz")
+#: The post steps whose ``raycast render`` peak memory is measured at the largest resolution, by name: Fig 10's
+#: blur and the default bloom (docs/scene.md), each the ``render.post`` of a ``--set``.
+COMMAND_POSTS = {"blur": '{op = "blur", axis = "x", radius = 1}', "bloom": '{op = "bloom"}'}
 
 
 def run_command(path: Path, suffix: str, size: int, overrides=(), home: str | None = None) -> dict:
@@ -737,15 +741,16 @@ def command_peak_memory(path: Path, suffix: str, size: int) -> int:
     return run_command(path, suffix, size)["peak"]
 
 
-def _command_row(measured: dict, suffix: str, size: int, backend: str, cache: str) -> dict:
-    return {"format": suffix, "resolution": size, "backend": backend, "kernel_cache": cache,
+def _command_row(measured: dict, suffix: str, size: int, backend: str, cache: str, post: str = "") -> dict:
+    return {"format": suffix, "resolution": size, "backend": backend, "kernel_cache": cache, "post": post,
             "seconds": measured["seconds"], "compile_seconds": measured["compile"], "kernels": measured["kernels"],
             "cache_hits": measured["cache_hits"], "peak_memory_bytes": measured["peak"]}
 
 
 def command_series(path: Path, variants=(DRJIT,)) -> list[dict]:
     """``raycast render`` in fresh processes: to each of :data:`COMMAND_FORMATS` at the largest of
-    :data:`RESOLUTIONS` with the NumPy backend and with the drjit backend; and its first-call time at
+    :data:`RESOLUTIONS` with the NumPy backend and with the drjit backend, and to .png with each of
+    :data:`COMMAND_POSTS` on both backends; and its first-call time at
     :data:`THROUGHPUT_RESOLUTION` to .png, shadows on, NumPy against drjit, the latter with an empty and with a
     warm on-disk kernel cache (two processes with one fresh ``HOME``)."""
     size = RESOLUTIONS[-1]
@@ -753,6 +758,10 @@ def command_series(path: Path, variants=(DRJIT,)) -> list[dict]:
     if DRJIT in variants:  # the 1 GiB target in every format with the drjit backend too (its samples in chunks)
         rows += [_command_row(run_command(path, suffix, size, ["render.backend=drjit"]), suffix, size, "drjit", "warm")
                  for suffix in COMMAND_FORMATS if suffix != ".npz"]
+    for name, step in COMMAND_POSTS.items():  # the 1 GiB target with every post step too
+        for backend in ("numpy", DRJIT) if DRJIT in variants else ("numpy",):
+            measured = run_command(path, ".png", size, [f"render.post=[{step}]", f"render.backend={backend}"])
+            rows.append(_command_row(measured, ".png", size, backend, "warm" if backend == DRJIT else "none", name))
     shadows = "render.shadows=true"
     rows.append(_command_row(run_command(path, ".png", THROUGHPUT_RESOLUTION, [shadows]), ".png",
                              THROUGHPUT_RESOLUTION, "numpy", "none"))
@@ -769,6 +778,7 @@ def command_series(path: Path, variants=(DRJIT,)) -> list[dict]:
 def command_targets(rows: list[dict]) -> list[dict]:
     """Each ``raycast render`` row's peak memory: under 1 GiB."""
     return [TARGET.check({"name": f"render_command_peak_memory_gib_{row['format'][1:]}_{row['resolution']}"
+                                  + (f"_{row['post']}" if row.get("post") else "")
                                   + (f"_drjit_{row['kernel_cache']}" if row.get("backend") == DRJIT else ""),
                           "value": row["peak_memory_bytes"] / GIB, "target": 1.0, "comparison": "<=",
                           "status": "pass" if row["peak_memory_bytes"] <= GIB else "short", "note": ""})
