@@ -122,7 +122,8 @@ def test_targets_pass_and_fall_short_by_their_rule():
                 "kernel_seconds": seconds / 2 if count < 100_000 else seconds / 6,
                 "speedup_over_mitsuba_direct": over, "peak_memory_bytes": seconds}
 
-    numpy_spheres = [{"spheres": 10, "seconds": 1.0}, {"spheres": 1000, "seconds": 3.5}]
+    numpy_spheres = [{"spheres": 10, "seconds": 1.0, "first_call_seconds": 1.0},
+                     {"spheres": 1000, "seconds": 3.5, "first_call_seconds": 3.0}]
     spheres = [point(1000, "numpy float64", 30.0, device="numpy"), point(1000, "drjit float32", 0.1), point(100_000, "drjit float32", 0.9),
                point(1_000_000, "drjit float32", 2.4),
                point(100_000, "drjit float32", 0.01, device="drjit cuda"), point(20_000, "drjit float32", 0.5, 12.0)]
@@ -145,6 +146,8 @@ def test_targets_pass_and_fall_short_by_their_rule():
         "round by round from 1 to 2; kernels 0.2 s against shadows off's 0.1 s (2 times), host work 0.2 s of this "
         "row's 0.4 s")
     assert notes["drjit_float32_1000000_spheres_seconds"].endswith("peak resident set of a fresh process 0.75 GiB")
+    assert notes["time_1000_spheres_over_10"] == ("3.5 s against 1 s, one timed render each; their first calls, 3 s "
+                                                  "and 1 s, give 3 times")
     # beside the sphere-count ratio, the kernels' own: 0.15 s over 0.05 s; the host's 0.9 - 0.15 s
     assert notes["drjit_float32_time_100000_spheres_over_1000"].startswith(
         "the kernels' execution grows 3 times (0.05 s to 0.15 s); of the 0.9 s at 100,000 spheres, 0.75 s is host")
@@ -305,7 +308,8 @@ def test_throughput_and_target_rows_are_their_schemas():
     rows = bench.throughput(scene, (), bench.RENDERERS[:2], rounds=2)
     assert [tuple(r) for r in rows] == [bench.THROUGHPUT.names()] * 2
     resolution = [{"resolution": 16, "peak_memory_bytes": 1.0}]
-    spheres = [{"spheres": 10, "seconds": 1.0}, {"spheres": 1000, "seconds": 2.0}]
+    spheres = [{"spheres": 10, "seconds": 1.0, "first_call_seconds": 1.0},
+               {"spheres": 1000, "seconds": 2.0, "first_call_seconds": 2.0}]
     targets = bench.targets(rows, resolution, [], [], spheres)
     assert {tuple(t) for t in targets} == {bench.TARGET.names()}
 

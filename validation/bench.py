@@ -1061,9 +1061,13 @@ def targets(throughput_rows, resolution_rows, sphere_rows, light_rows=(), numpy_
                    + _kernel_note(kernel_of.get(on_key), kernel_of.get(off_key), seconds_of[on_key], "shadows off's"))
     largest = resolution_rows[-1]
     target(f"peak_memory_gib_{largest['resolution']}", largest["peak_memory_bytes"] / GIB, 1.0, False)
-    numpy_spheres = {row["spheres"]: row["seconds"] for row in numpy_sphere_rows}
+    numpy_spheres = {row["spheres"]: row for row in numpy_sphere_rows}
     if {10, 1000} <= set(numpy_spheres):
-        target("time_1000_spheres_over_10", numpy_spheres[1000] / numpy_spheres[10], 3.0, False)
+        few, many = numpy_spheres[10], numpy_spheres[1000]
+        target("time_1000_spheres_over_10", many["seconds"] / few["seconds"], 3.0, False,
+               f"{many['seconds']:.3g} s against {few['seconds']:.3g} s, one timed render each; their first calls, "
+               f"{many['first_call_seconds']:.3g} s and {few['first_call_seconds']:.3g} s, give "
+               f"{many['first_call_seconds'] / few['first_call_seconds']:.3g} times")
     drjit_spheres = _series_seconds(sphere_rows, "spheres", "drjit float32")
     if {1000, 100_000} <= set(drjit_spheres):
         kernel = _series_seconds(sphere_rows, "spheres", "drjit float32", "kernel_seconds")
