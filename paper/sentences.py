@@ -44,6 +44,11 @@ def _worst(values) -> str:
     return number_text(max(values))
 
 
+def _listed(items: list[str]) -> str:
+    """``a``, ``a and b``, ``a, b and c``."""
+    return " and ".join(items) if len(items) < 3 else ", ".join(items[:-1]) + " and " + items[-1]
+
+
 def _names(rows: list[dict]) -> str:
     return ", ".join(f"`{r['scene']}`" for r in rows)
 
@@ -309,15 +314,16 @@ def bench_summary(bench: dict) -> str:
     scenes, mitsuba, numpy, size = _equal_work(bench)
     if not scenes:
         return "The benchmark has no equal-work rows.\n"
-    more = " and ".join(f"{number_text(100 * (mitsuba[n]['shadow_rays'] / numpy[n]['shadow_rays'] - 1), 2)} % "
-                        f"(`{n}`)" for n in scenes if numpy[n]["shadow_rays"])
-    ratios = " and ".join(f"{number_text(mitsuba[n]['reference_speedup'])} ("
-                          f"{_span(mitsuba[n]['reference_speedup_spread'] or [mitsuba[n]['reference_speedup']])})"
-                          for n in scenes)
-    text = (f"On {size} images of {' and '.join(f'`{n}`' for n in scenes)}, equal work means the same image, every "
+    traced = [n for n in scenes if numpy[n]["shadow_rays"]]
+    more = _listed([number_text(100 * (mitsuba[n]['shadow_rays'] / numpy[n]['shadow_rays'] - 1), 2) for n in traced])
+    ratios = _listed([f"{number_text(mitsuba[n]['reference_speedup'])} ("
+                      f"{_span(mitsuba[n]['reference_speedup_spread'] or [mitsuba[n]['reference_speedup']])})"
+                      for n in scenes])
+    text = (f"On {size} images of {_listed([f'`{n}`' for n in scenes])}, equal work means the same image, every "
             "light at each pixel centre with shadows, not the same rays: Mitsuba's row runs our `all_lights`, which "
-            f"traces {more} more shadow rays than the reference. Mitsuba takes {ratios} of the NumPy backend's time, "
-            f"over {_count(mitsuba[scenes[0]]['rounds'], 'interleaved round')}.")
+            f"traces {more} % more shadow rays than the reference{' respectively' if len(traced) > 1 else ''}, "
+            f"and takes {ratios} of the NumPy backend's time, over "
+            f"{_count(mitsuba[scenes[0]]['rounds'], 'interleaved round')}.")
     drjit = [r for r in rows if str(r["variant"]).startswith("drjit ") and r["speedup_over_mitsuba"] is not None]
     cold = [r for r in drjit if r["cold_compile_seconds"] is not None and r["seconds"]]
     if drjit:

@@ -299,7 +299,7 @@ EXPECTED = [
     # 1250 shadow rays of Mitsuba's all_lights against the reference's 1000; drjit's compile 0.08 over its 0.1 s
     ("bench_summary.md", "On 64 × 64 images of `fig1`, equal work means the same image, every light at each pixel "
                          "centre with shadows, not the same rays: Mitsuba's row runs our `all_lights`, which traces "
-                         "25 % (`fig1`) more shadow rays than the reference. Mitsuba takes 0.625 (0.5–0.75) of the "
+                         "25 % more shadow rays than the reference, and takes 0.625 (0.5–0.75) of the "
                          "NumPy backend's time, over 7 interleaved rounds. With a warm kernel cache the drjit backend "
                          "is 3 times as fast as Mitsuba; with an empty one its compile alone takes 0.8 times a warm "
                          "render.\n"),
