@@ -1,6 +1,6 @@
 """The campaign's failures, fixed: each shrunk scene it committed passes its check now, and each new bound is tight.
 
-``paper/generated/data/campaign_failures/CHECK-INDEX.toml`` are the scenes the 958-scene campaign of seed 1 found
+``tests/data/campaign/fixed/CHECK-INDEX.toml`` are the scenes the 958-scene campaign of seed 1 found
 failing, shrunk (docs/campaign.md). Every one failed its check on the code that found it; the fixes, each a bound
 derived as the others are (``docs/validation.md``):
 
@@ -25,7 +25,8 @@ import pytest
 
 from validation_fixtures import ROOT, chosen_variant, mi, require_mitsuba  # noqa: F401
 
-FAILURES = sorted((ROOT / "paper" / "generated" / "data" / "campaign_failures").glob("*.toml"))
+FIXED = ROOT / "tests" / "data" / "campaign" / "fixed"
+FAILURES = sorted(FIXED.glob("*.toml"))
 #: The least share of a bound that some scene's error must use (as tests/test_validation_tightness.py).
 TIGHT = 0.1
 
@@ -59,7 +60,7 @@ def test_a_shrunk_failure_passes_its_check(path, mi, chosen_variant):
 ])
 def test_the_new_bounds_are_reached(name, low, high, mi, chosen_variant):
     """Each scene's worst error within the bound uses at least a tenth of it: ten times the new terms fails here."""
-    outcome = _check(ROOT / "paper" / "generated" / "data" / "campaign_failures" / f"{name}.toml", chosen_variant[0])
+    outcome = _check(FIXED / f"{name}.toml", chosen_variant[0])
     assert outcome.verdict == "pass" and low <= outcome.ratio <= high, (outcome.ratio, outcome.message)
 
 

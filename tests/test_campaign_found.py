@@ -7,13 +7,18 @@
   NaN, where the NumPy backend (which skips terms whose weights are 0 on a tile's spheres) gave the ambient
   term. A weight of 0 now adds nothing in both (:func:`reference.equations.shading.add_light`). The backends
   check found it once it compared non-finite pixels as values; before, ``|nan - x| > bound`` was false.
+
+The failures of the committed campaign not fixed yet (``paper/generated/data/campaign_failures/``, listed in
+docs/campaign.md) are strict xfails below, so that a fix shows as a test to turn on.
 """
 
 from __future__ import annotations
 
 import tomllib
 
-from validation_fixtures import ROOT
+import pytest
+
+from validation_fixtures import ROOT, chosen_variant, mi  # noqa: F401
 
 SCENE = ROOT / "tests" / "data" / "campaign" / "backends-31.toml"
 
@@ -22,4 +27,18 @@ def test_the_backends_agree_where_the_camera_is_on_a_surface():
     from validation.campaign.worker import Settings, run_check
 
     outcome = run_check("backends", tomllib.loads(SCENE.read_text()), str(SCENE), Settings(seed=1, variant=""))
+    assert outcome.verdict == "pass", outcome.message
+
+
+OPEN = sorted((ROOT / "paper" / "generated" / "data" / "campaign_failures").glob("*.toml"))
+
+
+@pytest.mark.validation
+@pytest.mark.xfail(strict=True, reason="found by the committed campaign and not fixed yet (docs/campaign.md)")
+@pytest.mark.parametrize("path", OPEN, ids=lambda path: path.stem)
+def test_an_open_failure_passes_its_check(path, mi, chosen_variant):
+    from validation.campaign.worker import Settings, run_check
+
+    outcome = run_check(path.stem.split("-")[0], tomllib.loads(path.read_text()), str(path),
+                        Settings(seed=1, variant=chosen_variant[0], shrink=False))
     assert outcome.verdict == "pass", outcome.message
