@@ -72,7 +72,7 @@ from .mitsuba.scene import NEAR_CLIP, load_dict, scene_extent, to_mitsuba_dict
 from .mitsuba.trace import trace_front
 from .mutants import MUTANTS, NOT_SEEN, cell, matrix_markdown, mutated, our_scene, rejected_text
 from .perceptual import perceptual
-from .rays import contains_camera, primary_rays, render_ours, toward_light_rows
+from .rays import primary_rays, render_ours, toward_light_rows
 from .records import FLAG, LIST, NUMBER, OBJECT, TEXT, Field, Schema, write_text
 from .report_pictures import Pictures, explained_text, write_index
 from .runner import RUN_FIELDS, run_checks

@@ -17,7 +17,6 @@ from .kernel import image as image_channels
 from .kernel import interleaved, trace
 
 
-
 def render(scene: Scene, outputs=OUTPUTS, *, where: str | None = None, footprint_culling: bool = True,
            progress: bool | None = None) -> RenderResult:
     """Render ``scene`` with Dr.Jit: the same :class:`~reference.result.RenderResult` as the NumPy backend.
