@@ -75,18 +75,29 @@ def power(b, k):
     multiplications instead (``dr.power``'s repeated squaring, about ``log2 k``
     of them, a relative error below ``k`` ulps, within the same bound), some
     fifty operations fewer per light and sample.
+
+    Dr.Jit 1.5's float64 ``exp2(x)`` is ``-inf`` for ``x`` in ``[-1024, -1023.5)``
+    (its ``2^n`` built from exponent bits wraps at ``n = -1024``), so a ``b^k``
+    there, positive and below ``2^-1023.5``, came out ``-inf``; it is 0, as
+    ``exp2`` already flushes every result below ``2^-1022``. No ``b^k`` of a
+    positive ``b`` is negative, so the select changes nothing else.
     """
     positive = b > 0
     if isinstance(k, (float, np.floating)):  # NumPy's special values, decided while tracing
         k = float(k)
         if k == 0:
             return dr.full(type(b), 1, dr.width(b))
-        value = dr.power(dr.select(positive, b, 1), k)
+        value = _not_negative(dr.power(dr.select(positive, b, 1), k))
         return dr.select(positive, value, dr.select(b == 0, 0, b))  # 0^k = 0 for k > 0; NaN stays NaN
-    value = dr.power(dr.select(positive, b, 1), k)
+    value = _not_negative(dr.power(dr.select(positive, b, 1), k))
     value = dr.select(positive, value, dr.select(b == 0, dr.select(k > 0, 0, math.nan), b))  # NaN stays NaN
     value = dr.select((b == 1) & dr.isnan(k), 1, value)
     return dr.select(k == 0, 1, value)
+
+
+def _not_negative(value):
+    """``value`` with its negative entries (``exp2``'s ``-inf`` of :func:`power`) set to 0; NaN stays NaN."""
+    return dr.select(value < 0, 0, value)
 
 
 def _is_array(value) -> bool:
