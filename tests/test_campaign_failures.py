@@ -1,8 +1,8 @@
 """The campaign's failures, fixed: each shrunk scene it committed passes its check now, and each new bound is tight.
 
-``tests/data/campaign/fixed/CHECK-INDEX.toml`` are the scenes the 958-scene campaign of seed 1 found
-failing, shrunk (docs/campaign.md). Every one failed its check on the code that found it; the fixes, each a bound
-derived as the others are (``docs/validation.md``):
+``tests/data/campaign/fixed/CHECK-INDEX.toml`` are the scenes the 958-scene and the 2,000-scene campaigns of
+seed 1 found failing, shrunk (docs/campaign.md). Every one failed its check on the code that found it; the fixes,
+each a bound derived as the others are (``docs/validation.md``), or a bug fixed:
 
 - a camera on, or within rounding of, a sphere's surface (geometry and shading): a root within its own ``E_t`` of
   the ray's start (:meth:`validation.bounds.Margins.at_start`), and :func:`validation.mitsuba.trace.trace_front`'s
@@ -11,7 +11,15 @@ derived as the others are (``docs/validation.md``):
   unnormalised normal, the specular power's change near ``v.R = 0`` where ``k < 1``
   (:func:`validation.shading.power_change`), and a stripe band edge decided within the normal's bound;
 - the backends' image bound: the same ``k < 1`` term, the post steps' gain, and non-finite pixels compared as
-  equal values (:func:`validation.campaign.checks.image_bound`).
+  equal values (:func:`validation.campaign.checks.image_bound`);
+- of the 2,000-scene campaign, geometry and shading 1425 and 1442 and geometry 1637: the camera at a sphere's
+  centre, a second sphere touching it where a narrow image (1 to 2 degrees) looks, so our hits lie ``theta^2``
+  (``1e-6`` to ``3e-4``) behind the far wall. Mitsuba's camera rays were within 0.04 to 0.11 of their bound; the
+  step past the far wall (``1e-4 (|o| + t)``, in :func:`validation.mitsuba.trace.trace_front` and the
+  ``all_lights`` integrator) jumped over the touching sphere. The step is now the rounding of the restarted ray's
+  origin, grown where it meets the sphere it left again, and a hit within its ``E_t`` of a stretch stepped over is
+  a tie with that far wall (:meth:`validation.mitsuba.trace.Hits.stepped_over`);
+- backends 1724: a drjit backend bug (tests/test_campaign_found.py).
 
 The tightness tests below fail when the rule or bound they test is 10 times too wide.
 """
@@ -40,7 +48,7 @@ def _check(path, variant):
 
 def test_the_committed_failures_are_there():
     kinds = {path.stem.split("-")[0] for path in FAILURES}
-    assert len(FAILURES) == 98 and kinds == {"backends", "geometry", "shading"}
+    assert len(FAILURES) == 104 and kinds == {"backends", "geometry", "shading"}
 
 
 @pytest.mark.validation
@@ -144,3 +152,50 @@ def test_a_stripe_edge_is_explained_within_the_normal_bound_only(mi, chosen_vari
     assert code == 4 and distance <= reach
     code, distance, _ = case(1.5 * reach)  # n.axis = 1.5 reach: the band 3 reaches from its edge
     assert code == -1 and 2.5 * reach <= distance <= 3.5 * reach, (distance, reach)
+
+
+def _inside_touching(gap):
+    """The camera at the centre of a unit sphere, a second unit sphere behind its far wall along +Z, ``gap`` away."""
+    from reference import scene_from_dict
+
+    return scene_from_dict({
+        "camera": {"resolution": [1, 1]},
+        "spheres": [{"center": [0.0, 0.0, 0.0], "radius": 1.0}, {"center": [0.0, 0.0, 2.0 + gap], "radius": 1.0}],
+        "lights": [{"direction": [0.0, 0.0, -1.0]}]}, "<test>")
+
+
+@pytest.mark.validation
+def test_trace_front_sees_a_sphere_just_behind_the_far_wall(mi, chosen_variant, monkeypatch):
+    """Scenes 1425, 1442 and 1637: the camera at a sphere's centre, another sphere touching it where the camera
+    looks. The step past the far wall is ``K u_s (|o| + t)``; a front wall three first steps behind is seen, and
+    missed with a step ten times as long (the old ``1e-4 (|o| + t)`` missed every pixel's)."""
+    from validation import attribution
+    from validation.mitsuba import trace
+    from validation.mitsuba.scene import load_dict, to_mitsuba_dict
+
+    first = trace.STEP_ROUNDOFFS * trace.storage_roundoff(chosen_variant[0])
+    scene = _inside_touching(3 * first)
+    mi_scene = load_dict(to_mitsuba_dict(scene, attribution.geometry(scene)))
+    hits = trace.trace_front(mi, mi_scene, np.zeros(3), np.array([[0.0, 0.0, 1.0]]))
+    assert hits.index.tolist() == [1] and abs(hits.distance[0] - (1 + 3 * first)) < first / 4
+    ray, start, end = hits.steps
+    assert ray.tolist() == [0] and abs(start[0] - 1) < first / 8 and first <= end[0] - start[0] <= 1.2 * first
+    monkeypatch.setattr(trace, "STEP_ROUNDOFFS", 10 * trace.STEP_ROUNDOFFS)
+    assert trace.trace_front(mi, mi_scene, np.zeros(3), np.array([[0.0, 0.0, 1.0]])).index.tolist() == [-1]
+
+
+def test_a_hit_is_stepped_over_only_within_its_e_t_of_the_stretch():
+    """:meth:`Hits.stepped_over` (a tie, code 2 of :func:`validation.geometry.explain`): our hit ``0.5 E_t`` past a
+    stepped stretch is explained, one ``3 E_t`` past it is not (a slack ten times wider would explain it)."""
+    from validation.geometry import explain
+    from validation.mitsuba.trace import Hits
+
+    e_t = 1e-6
+    hits = Hits(np.array([-1, -1]), np.full(2, np.inf), np.zeros((2, 3)),
+                (np.array([0, 1]), np.array([1.0, 1.0]), np.array([1.0 + 1e-7, 1.0 + 1e-7])))
+    stepped = hits.stepped_over(np.array([1.0 + 1e-7 + 0.5 * e_t, 1.0 + 1e-7 + 3 * e_t]), np.full(2, e_t))
+    assert stepped.tolist() == [True, False]
+    marg = _margins(1.0, e_t)
+    for seen, code in ((True, 2), (False, -1)):
+        assert explain(np.array([[0]]), np.array([[-1]]), marg, np.array([False]),
+                       stepped=np.array([[seen]]))[0, 0] == code

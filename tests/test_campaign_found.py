@@ -15,8 +15,8 @@
   :func:`reference.drjit_backend.ops.power` now sets a negative power (none is, of a positive base) to 0, the value
   ``exp2`` already gives below ``2^-1022``.
 
-The failures of the committed campaign not fixed yet (``paper/generated/data/campaign_failures/``, listed in
-docs/campaign.md) are strict xfails below, so that a fix shows as a test to turn on.
+A failure of a committed campaign not fixed yet would be in ``paper/generated/data/campaign_failures/``, listed
+in docs/campaign.md, and a strict xfail below, so that its fix shows as a test to turn on; none is open.
 """
 
 from __future__ import annotations
@@ -58,12 +58,9 @@ def test_the_drjit_power_is_never_negative_where_exp2_wraps():
 OPEN = sorted((ROOT / "paper" / "generated" / "data" / "campaign_failures").glob("*.toml"))
 
 
-@pytest.mark.validation
-@pytest.mark.xfail(strict=True, reason="found by the committed campaign and not fixed yet (docs/campaign.md)")
-@pytest.mark.parametrize("path", OPEN, ids=lambda path: path.stem)
-def test_an_open_failure_passes_its_check(path, mi, chosen_variant):
-    from validation.campaign.worker import Settings, run_check
-
-    outcome = run_check(path.stem.split("-")[0], tomllib.loads(path.read_text()), str(path),
-                        Settings(seed=1, variant=chosen_variant[0], shrink=False))
-    assert outcome.verdict == "pass", outcome.message
+def test_no_failure_of_the_committed_campaign_is_left_open():
+    """Every failure the committed campaign found is fixed and kept in tests/data/campaign/fixed/ (its
+    2,000-scene run's scenes 1425, 1442, 1637 and 1724 among them). A failure not fixed goes in
+    paper/generated/data/campaign_failures/, listed in docs/campaign.md, and is a strict xfail here: its
+    check run as tests/test_campaign_failures.py runs the fixed ones, so that its fix shows as a test to turn on."""
+    assert OPEN == [], [path.name for path in OPEN]

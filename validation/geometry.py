@@ -88,7 +88,8 @@ REASONS = {1: "silhouette", 2: "tie", 3: "camera inside sphere", 4: "near clip",
 RAY_REASONS = (1, 2, 5)
 
 
-def explain(ours: np.ndarray, theirs: np.ndarray, marg: Margins, inside: np.ndarray, start=0.0) -> np.ndarray:
+def explain(ours: np.ndarray, theirs: np.ndarray, marg: Margins, inside: np.ndarray, start=0.0,
+            stepped: np.ndarray | None = None) -> np.ndarray:
     """Per pixel, 0 where the two sphere indices agree, else the code of :data:`REASONS` (-1: unexplained).
 
     ``ours`` and ``theirs`` are sphere indices (-1: no hit) on the same rays.
@@ -100,6 +101,12 @@ def explain(ours: np.ndarray, theirs: np.ndarray, marg: Margins, inside: np.ndar
     ``E_t`` of the rays' ``start`` (:meth:`validation.bounds.Margins.at_start`;
     ``start``: 0, or per pixel where the rays start on Mitsuba's near clip),
     so whether it lies in front of the camera is decided within rounding.
+    A tie (code 2) with a far wall, too (comparison 2): ``stepped`` (N, M)
+    marks the rays where our hit lies within its ``E_t`` of a stretch
+    Mitsuba's trace stepped over past a back face
+    (:meth:`validation.mitsuba.trace.Hits.stepped_over`): our sphere's front
+    wall and the far wall of the sphere the ray leaves (which the report
+    culls) are at the same distance within that step and rounding.
     """
     on_surface = marg.at_start(start)
     codes = np.where(ours == theirs, 0, -1)
@@ -115,6 +122,8 @@ def explain(ours: np.ndarray, theirs: np.ndarray, marg: Margins, inside: np.ndar
             codes[i, j] = 3
         elif any(on_surface[k, i, j] for k in involved):
             codes[i, j] = 5
+        elif a >= 0 and stepped is not None and stepped[i, j]:
+            codes[i, j] = 2
     return codes
 
 
@@ -225,9 +234,12 @@ def check_scene(scene: Scene, variant: str, reason: str = "", *, mitsuba_side: S
     # 2. geometry: our rays through Mitsuba's ray_intersect
     hits, timing = timed(variant, trace_front, mi, mi_scene, rays.origin, rays.direction.reshape(-1, 3))
     theirs = hits.index.reshape(n, m)
+    ours_index = np.where(ours.sphere >= 0, ours.sphere, 0)
+    with np.errstate(invalid="ignore"):  # inf * length where we see nothing
+        stepped = hits.stepped_over((ours.z * rays.length).ravel(), at_sphere(marg.e_t, ours_index).ravel())
     mask_disagree = (theirs >= 0) != (ours.sphere >= 0)
     sphere_disagree = (theirs >= 0) & (ours.sphere >= 0) & (theirs != ours.sphere)
-    codes = explain(ours.sphere, theirs, marg, np.zeros_like(inside))
+    codes = explain(ours.sphere, theirs, marg, np.zeros_like(inside), stepped=stepped.reshape(n, m))
     same = (theirs >= 0) & (theirs == ours.sphere)
     z_theirs = hits.distance.reshape(n, m) / rays.length
     rel_z = np.zeros((n, m))

@@ -256,13 +256,15 @@ class Discrepancy:
     ``sphere``: our visible sphere (-1: none); ``mitsuba_sphere``:
     Mitsuba's; ``angle``: the angle (radians) of Mitsuba's normal to ours
     where both see the same sphere (0 elsewhere); ``gap``: there, the
-    distance of Mitsuba's hit from ours along the ray (``None``: 0).
+    distance of Mitsuba's hit from ours along the ray (``None``: 0);
+    ``hits``: Mitsuba's :class:`validation.mitsuba.trace.Hits` they came from, if any.
     """
 
     sphere: np.ndarray
     mitsuba_sphere: np.ndarray
     angle: np.ndarray
     gap: np.ndarray | None = None
+    hits: object | None = None
 
     @property
     def agreed(self) -> np.ndarray:
@@ -455,7 +457,7 @@ def normal_discrepancy(scene: Scene, mitsuba_side: Scene | None = None, hits=Non
     rays = primary_rays(scene)
     with np.errstate(invalid="ignore"):  # inf - inf where neither hits
         gap = np.where(same & (ours.sphere >= 0), np.abs(hits.distance.reshape(n, m) - ours.z * rays.length), 0.0)
-    return Discrepancy(ours.sphere, mitsuba_sphere, angle, gap)
+    return Discrepancy(ours.sphere, mitsuba_sphere, angle, gap, hits)
 
 
 def sphere_weights(scene: Scene, lights=None) -> np.ndarray:
@@ -502,7 +504,11 @@ def explain(scene: Scene, variant: str, error: np.ndarray, bound: np.ndarray,
        the visible surface, or two spheres' ``t`` within ``E_t`` of each
        other, or some sphere's closer root within ``E_t`` of where Mitsuba's
        camera ray starts, on its near clip (a camera on a surface:
-       :meth:`validation.bounds.Margins.ambiguous`);
+       :meth:`validation.bounds.Margins.ambiguous`), or our hit within its
+       ``E_t`` of a stretch Mitsuba's trace of our rays stepped over past a
+       back face (:meth:`validation.mitsuba.trace.Hits.stepped_over`; the
+       ``all_lights`` integrator steps by the same rule on Mitsuba's camera
+       rays);
     2. **shadow_boundary**: on our visible sphere, for some lights the
        shadow segment's verdict is within its bound: a blocker's ``|l| - r``
        within Mitsuba's origin offset ``mag`` plus rounding, or its root
@@ -537,6 +543,9 @@ def explain(scene: Scene, variant: str, error: np.ndarray, bound: np.ndarray,
     t_visible = np.where(hit, ours.z * rays.length, np.inf)
     start = NEAR_CLIP * scene_extent(scene) * rays.length  # Mitsuba's camera rays start on its near clip
     ambiguous = marg.ambiguous(ours.sphere, t_visible, start)
+    if discrepancy.hits is not None:  # our hit within its E_t of a stretch Mitsuba stepped over past a back face
+        e_visible = np.where(hit, at_sphere(marg.e_t, index), 0.0)
+        ambiguous |= hit & discrepancy.hits.stepped_over(t_visible.ravel(), e_visible.ravel()).reshape(hit.shape)
     codes[beyond & ambiguous] = 1
 
     todo = beyond & ~ambiguous & hit

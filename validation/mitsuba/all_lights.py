@@ -14,7 +14,10 @@ scene's own setting, :mod:`validation.attribution`) traces no shadow ray.
 ``front_steps = n`` steps over up to ``n`` back-facing hits, as
 :func:`validation.mitsuba.trace.trace_front` does: with the camera inside
 ``n`` spheres, the report's visible surface is the nearest front-facing hit
-(it culls a sphere whose closer root is behind the camera).
+(it culls a sphere whose closer root is behind the camera). Its steps are
+``trace_front``'s: the first of :func:`validation.mitsuba.trace.step_past`,
+grown by ``GROWTH`` up to ``RETRIES`` times where the restarted ray meets
+the sphere it has just left again.
 
 This integrator is ours, not Mitsuba's: where it renders, Mitsuba computes
 the camera rays, the intersections, the shadow rays and its emitters' and
@@ -31,8 +34,6 @@ from __future__ import annotations
 
 #: The plugin name used in scene dictionaries.
 NAME = "all_lights"
-#: Relative step past a back-facing hit, of ``|ray.o| + t`` (as :func:`validation.mitsuba.trace.step_past`).
-STEP = 1e-4
 
 
 def register() -> None:
@@ -40,6 +41,9 @@ def register() -> None:
     import drjit as dr
     import mitsuba as mi
 
+    from .trace import GROWTH, RETRIES, STEP_ROUNDOFFS, storage_roundoff
+
+    first = STEP_ROUNDOFFS * storage_roundoff(mi.variant())
     scalar = mi.variant().startswith("scalar")
 
     class AllLights(mi.SamplingIntegrator):
@@ -53,13 +57,45 @@ def register() -> None:
             si = scene.ray_intersect(mi.Ray3f(ray), active)
             # the smallest sphere's radius: the step's scale where |ray.o| + t is 0 (as step_past)
             scale = min((dr.min(shape.bbox().extents()) / 2 for shape in scene.shapes()), default=1.0)
-            for _ in range(self.front_steps):
-                back = mi.Bool(active) & si.is_valid() & (dr.dot(si.n, ray.d) > 0)
-                if scalar and not back:
-                    break
-                t = dr.norm(si.p - ray.o)
-                step = mi.Ray3f(ray.o + (t + STEP * dr.maximum(dr.norm(ray.o) + t, scale)) * ray.d, ray.d)
-                si = dr.select(back, scene.ray_intersect(step, back), si) if not scalar else scene.ray_intersect(step)
+            if self.front_steps == 0:
+                return si
+            rounds = self.front_steps * (RETRIES + 1)
+            if scalar:
+                last, last_t, eps, tries = None, 0.0, 0.0, 0
+                for round in range(rounds + 1):
+                    if not si.is_valid():
+                        return si
+                    t = dr.norm(si.p - ray.o)
+                    if si.shape.id() == last:  # the sphere just left, met again within rounding
+                        tries, eps = tries + 1, eps * GROWTH
+                        if tries > RETRIES:
+                            break
+                    elif dr.dot(si.n, ray.d) <= 0:
+                        return si
+                    else:
+                        last, last_t, eps, tries = si.shape.id(), t, first * dr.maximum(dr.norm(ray.o) + t, scale), 0
+                    if round == rounds:
+                        break
+                    si = scene.ray_intersect(mi.Ray3f(ray.o + (last_t + eps) * ray.d, ray.d))
+                si.t = dr.inf  # still on a back face, or on the sphere left: a miss, as in trace_front
+                return si
+            width = dr.width(si.t)
+            last, left = dr.zeros(mi.UInt32, width), mi.Bool(False)  # the sphere the ray last left, if any
+            last_t, eps, tries = dr.zeros(mi.Float, width), dr.zeros(mi.Float, width), dr.zeros(mi.UInt32, width)
+            for _ in range(rounds):
+                t, key = dr.norm(si.p - ray.o), dr.reinterpret_array(mi.UInt32, si.shape)
+                again = mi.Bool(active) & si.is_valid() & left & (key == last)
+                back = mi.Bool(active) & si.is_valid() & ~again & (dr.dot(si.n, ray.d) > 0)
+                tries = dr.select(again, tries + 1, dr.select(back, 0, tries))
+                again &= tries <= RETRIES
+                eps = dr.select(again, eps * GROWTH,
+                                dr.select(back, first * dr.maximum(dr.norm(ray.o) + t, scale), eps))
+                last_t, last, left = dr.select(back, t, last_t), dr.select(back, key, last), left | back
+                go = back | again
+                si = dr.select(go, scene.ray_intersect(mi.Ray3f(ray.o + (last_t + eps) * ray.d, ray.d), go), si)
+            key = dr.reinterpret_array(mi.UInt32, si.shape)
+            unresolved = si.is_valid() & ((left & (key == last)) | (dr.dot(si.n, ray.d) > 0))
+            si.t = dr.select(unresolved, dr.inf, si.t)  # a miss, as trace_front leaves such a ray
             return si
 
         def sample(self, scene, sampler, ray, medium=None, active=True):

@@ -17,24 +17,41 @@ import numpy as np
 from .scene import sphere_index
 from .variant import is_scalar
 
-#: Relative step past a back-facing hit in :func:`trace_front`, of ``|origin| + t`` (a sphere
-#: touching the far wall from outside, within this, would be missed).
-STEP = 1e-4
+#: The first step past a back-facing hit, in unit roundoffs of Mitsuba's stored positions, of ``|origin| + t``:
+#: the safety factor ``K`` of :mod:`validation.bounds`, so that the restarted ray's origin (rounded to
+#: Mitsuba's storage) lies beyond the wall it left by more than its rounding.
+STEP_ROUNDOFFS = 16.0
+#: Each time the restarted ray meets the sphere it has just left again (the step was within the rounding
+#: of that sphere's root, as at a grazing exit), the step grows by this factor, at most :data:`RETRIES` times
+#: per back face (to ``4^8 = 65536`` times the first step); a ray still meeting it then is a miss.
+GROWTH = 4.0
+RETRIES = 8
 
 
-def step_past(origin: np.ndarray, t, scale: float):
-    """How far :func:`trace_front` steps past a back-facing hit at distance ``t``: :data:`STEP` ``(|origin| + t)``.
+def storage_roundoff(variant: str) -> float:
+    """The unit roundoff of the positions Mitsuba's ``variant`` stores: ``2^-53`` in double variants, else ``2^-24``.
 
-    Relative to the magnitudes the hit's float32 rounding grows with, so that
-    it is the same fraction of the scene at every scale (an absolute step of
-    ``STEP`` would jump past whole spheres in a scene of size ``1e-5``);
-    ``scale`` (the smallest sphere's radius) where both are 0 (a camera at the
-    origin on a far wall).
-
-    >>> float(step_past(np.zeros(3), 1e-5, 1e-6)), float(step_past(np.array([0.0, 0.0, 2.0]), 1.0, 1e-6))
-    (1e-09, 0.0003)
+    >>> storage_roundoff("llvm_ad_rgb") == 2.0**-24, storage_roundoff("scalar_rgb_double") == 2.0**-53
+    (True, True)
     """
-    return STEP * np.maximum(np.linalg.norm(origin) + np.asarray(t), scale)
+    return 2.0**-53 if "double" in variant else 2.0**-24
+
+
+def step_past(origin: np.ndarray, t, scale: float, roundoff: float):
+    """The first step :func:`trace_front` takes past a back-facing hit at distance ``t``:
+    :data:`STEP_ROUNDOFFS` ``roundoff (|origin| + t)``.
+
+    Relative to the magnitudes the restarted ray's rounding grows with, so
+    that it is the same fraction of the scene at every scale; ``scale`` (the
+    smallest sphere's radius) where both are 0 (a camera at the origin on a
+    far wall). A step of a fixed fraction (it was ``1e-4``) jumps over a
+    sphere whose front face lies within that fraction behind the wall: a
+    sphere touching, from outside, the one the camera is in.
+
+    >>> float(step_past(np.zeros(3), 1e-5, 1e-6, 2.0**-24)) == 16 * 2.0**-24 * 1e-5
+    True
+    """
+    return STEP_ROUNDOFFS * roundoff * np.maximum(np.linalg.norm(origin) + np.asarray(t), scale)
 
 
 def sensor_rays(mi, sensor, n: int, m: int) -> tuple[np.ndarray, np.ndarray]:
@@ -59,11 +76,29 @@ def sensor_rays(mi, sensor, n: int, m: int) -> tuple[np.ndarray, np.ndarray]:
 @dataclass(frozen=True)
 class Hits:
     """Mitsuba's nearest front-facing hits of our rays, flattened: ``index`` (-1: none),
-    ``distance`` from the camera, world ``normal``."""
+    ``distance`` from the camera, world ``normal``; ``steps``: the stretches of the rays stepped over past
+    back faces, as ``(ray, start, end)`` arrays (one entry per step; distances from the camera)."""
 
     index: np.ndarray
     distance: np.ndarray
     normal: np.ndarray
+    steps: tuple = (np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros(0))
+
+    def stepped_over(self, distance: np.ndarray, slack: np.ndarray) -> np.ndarray:
+        """Per ray, whether ``distance`` lies within ``slack`` of a stretch it stepped over (a root there is
+        not seen: whether it lies before or behind the wall is decided within the step and rounding).
+
+        >>> hits = Hits(np.array([-1, -1]), np.full(2, np.inf), np.zeros((2, 3)),
+        ...             (np.array([0]), np.array([1.0]), np.array([1.0 + 1e-6])))
+        >>> hits.stepped_over(np.array([1.0 + 2e-6, 1.0]), np.array([2e-6, 1.0])).tolist()
+        [True, False]
+        """
+        ray, start, end = self.steps
+        within = np.zeros(distance.shape, dtype=bool)
+        with np.errstate(invalid="ignore"):
+            near = (start - slack[ray] <= distance[ray]) & (distance[ray] <= end + slack[ray])
+        within[ray[near]] = True
+        return within
 
 
 def trace_front(mi, mi_scene, origin: np.ndarray, directions: np.ndarray) -> Hits:
@@ -76,7 +111,12 @@ def trace_front(mi, mi_scene, origin: np.ndarray, directions: np.ndarray) -> Hit
     back-facing hit (``n.d > 0``) at distance ``t`` is stepped over by tracing
     again from ``origin + (t + eps) d`` along the same line, ``eps =``
     :func:`step_past` (not ``si.spawn_ray``, whose offset along the
-    normal would move the ray sideways). Directions are ``(P, 3)`` unit vectors.
+    normal would move the ray sideways). A ray that meets the sphere it has
+    just left again (a root of the restarted ray within its rounding of 0)
+    retries with ``eps`` times :data:`GROWTH`, at most :data:`RETRIES` times: a
+    convex sphere is never met again once left. Each stretch stepped over,
+    ``[t, t + eps]`` plus the restarted origin's rounding, is kept in
+    :attr:`Hits.steps`. Directions are ``(P, 3)`` unit vectors.
     """
     count = directions.shape[0]
     index = np.full(count, -1, dtype=np.int64)
@@ -84,22 +124,39 @@ def trace_front(mi, mi_scene, origin: np.ndarray, directions: np.ndarray) -> Hit
     normal = np.zeros((count, 3))
     ids = {shape.id(): sphere_index(shape.id()) for shape in mi_scene.shapes()}
     scale = min((float(np.min(np.array(shape.bbox().extents()))) / 2 for shape in mi_scene.shapes()), default=1.0)
+    u = storage_roundoff(mi.variant())
+    rounds = (len(ids) + 1) * (RETRIES + 1)
+    steps = []
+
+    def restart(last_t, eps):
+        """The restarted rays' distances: their origins, and the stretch each stepped over."""
+        along = last_t + eps
+        return along, along * (1 + u) + u * np.linalg.norm(origin)
+
     if is_scalar(mi.variant()):
         for p in range(count):
             ray = mi.Ray3f(mi.Point3f(*origin), mi.Vector3f(*directions[p]))
-            for _ in range(len(ids) + 1):
+            last, last_t, eps, tries = None, 0.0, 0.0, 0
+            for _ in range(rounds):
                 si = mi_scene.ray_intersect(ray)
                 if not si.is_valid():
                     break
                 n_world = np.array(si.n)
-                if n_world @ directions[p] <= 0:
-                    index[p], normal[p] = ids[si.shape.id()], n_world
-                    distance[p] = np.linalg.norm(np.array(si.p) - origin)
-                    break
                 t = np.linalg.norm(np.array(si.p) - origin)
-                ray = mi.Ray3f(mi.Point3f(*(origin + (t + step_past(origin, t, scale)) * directions[p])),
-                               mi.Vector3f(*directions[p]))
-        return Hits(index, distance, normal)
+                if si.shape.id() == last:
+                    tries, eps = tries + 1, eps * GROWTH
+                    if tries > RETRIES:
+                        break
+                elif n_world @ directions[p] <= 0:
+                    index[p], normal[p], distance[p] = ids[si.shape.id()], n_world, t
+                    break
+                else:
+                    last, last_t, eps, tries = si.shape.id(), t, float(step_past(origin, t, scale, u)), 0
+                along, end = restart(last_t, eps)
+                steps.append((p, last_t, end))
+                ray = mi.Ray3f(mi.Point3f(*(origin + along * directions[p])), mi.Vector3f(*directions[p]))
+        ray_ids, start, end = (np.array([s[k] for s in steps]) for k in range(3))
+        return Hits(index, distance, normal, (ray_ids.astype(np.int64), start.astype(float), end.astype(float)))
 
     import drjit as dr
 
@@ -112,22 +169,33 @@ def trace_front(mi, mi_scene, origin: np.ndarray, directions: np.ndarray) -> Hit
     ray = mi.Ray3f(mi.Point3f(*[np.full(count, v) for v in origin]), d)
     pending = np.ones(count, dtype=bool)
     active = mi.Bool(True)
-    for _ in range(len(ids) + 1):
+    last = np.full(count, -1, dtype=np.int64)
+    last_t, eps, tries = np.zeros(count), np.zeros(count), np.zeros(count, dtype=np.int64)
+    for _ in range(rounds):
         si = mi_scene.ray_intersect(ray, active)
         fields = (si.is_valid(), si.n, si.p, dr.reinterpret_array(mi.UInt32, si.shape))
         dr.eval(*fields)  # one kernel for all four
         valid, n_world, p_world, shape_key = (np.array(f) for f in fields)
         valid &= pending
-        n_world, p_world = n_world.T, p_world.T
-        back = valid & (np.einsum("ij,ij->i", n_world, directions) > 0)
-        front = valid & ~back
-        index[front] = lookup[shape_key[front].astype(np.int64)]
+        n_world, p_world, shape_key = n_world.T, p_world.T, shape_key.astype(np.int64)
+        t = np.linalg.norm(p_world - origin, axis=-1)
+        again = valid & (shape_key == last)  # the sphere just left, met again within rounding
+        tries[again] += 1
+        eps[again] *= GROWTH
+        again &= tries <= RETRIES
+        back = valid & (shape_key != last) & (np.einsum("ij,ij->i", n_world, directions) > 0)
+        front = valid & (shape_key != last) & ~back
+        index[front] = lookup[shape_key[front]]
         normal[front] = n_world[front]
-        distance[front] = np.linalg.norm(p_world[front] - origin, axis=-1)
-        pending = back
+        distance[front] = t[front]
+        last[back], last_t[back], tries[back] = shape_key[back], t[back], 0
+        eps[back] = step_past(origin, t[back], scale, u)
+        pending = back | again
         if not pending.any():
             break
-        t = np.linalg.norm(p_world - origin, axis=-1)
-        ray = mi.Ray3f(mi.Point3f(*(origin + (t + step_past(origin, t, scale))[:, None] * directions).T), d)
+        along, end = restart(last_t, eps)
+        steps.append((np.nonzero(pending)[0], last_t[pending], end[pending]))
+        ray = mi.Ray3f(mi.Point3f(*(origin + along[:, None] * directions).T), d)
         active = mi.Bool(pending)
-    return Hits(index, distance, normal)
+    ray_ids, start, end = ((np.concatenate([s[k] for s in steps]) if steps else np.zeros(0)) for k in range(3))
+    return Hits(index, distance, normal, (ray_ids.astype(np.int64), start, end))
