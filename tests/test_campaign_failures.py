@@ -19,6 +19,10 @@ each a bound derived as the others are (``docs/validation.md``), or a bug fixed:
   ``all_lights`` integrator) jumped over the touching sphere. The step is now the rounding of the restarted ray's
   origin, grown where it meets the sphere it left again, and a hit within its ``E_t`` of a stretch stepped over is
   a tie with that far wall (:meth:`validation.mitsuba.trace.Hits.stepped_over`);
+- shading 1442 unshrunk had a second cause (``shading-1442-start``, shrunk with the step fixed): a point on the
+  touching sphere lit by a light grazing along the first sphere's surface, so that Mitsuba's shadow ray, offset
+  by ``mag`` along the normal, starts inside that sphere and meets its far wall. A segment that starts within
+  its tolerance of a blocker's surface is now flippable (:func:`validation.bounds.segment_margins`);
 - backends 1724: a drjit backend bug (tests/test_campaign_found.py).
 
 The tightness tests below fail when the rule or bound they test is 10 times too wide.
@@ -48,7 +52,7 @@ def _check(path, variant):
 
 def test_the_committed_failures_are_there():
     kinds = {path.stem.split("-")[0] for path in FAILURES}
-    assert len(FAILURES) == 104 and kinds == {"backends", "geometry", "shading"}
+    assert len(FAILURES) == 105 and kinds == {"backends", "geometry", "shading"}
 
 
 @pytest.mark.validation
@@ -199,3 +203,22 @@ def test_a_hit_is_stepped_over_only_within_its_e_t_of_the_stretch():
     for seen, code in ((True, 2), (False, -1)):
         assert explain(np.array([[0]]), np.array([[-1]]), marg, np.array([False]),
                        stepped=np.array([[seen]]))[0, 0] == code
+
+
+@pytest.mark.parametrize("gap, flippable", [(0.5, True), (-0.5, True), (3.0, False), (-3.0, False)])
+def test_a_segment_starting_on_a_blockers_surface_is_flippable_within_the_tolerance_only(gap, flippable):
+    """Scene 1442 (``shading-1442-start``): a point ``gap`` tolerances from a blocker's surface, its segment
+    heading away along the surface (``h < 0``: no entry ahead). Mitsuba's offset start may lie inside the
+    blocker within the tolerance, and then its ray meets the far wall: flippable; three tolerances off it is not
+    (a rule ten times wider would flag it)."""
+    from validation.bounds import Roundoff, segment_margins
+
+    roundoff = Roundoff(2.0**-24, 2.0**-24)
+    probe = segment_margins(np.array([[0.1, 0.0, -1.0]]), np.array([[1.0, 0.0, 0.0]]), np.array([np.inf]),
+                            (0.0, 0.0, 0.0), 1.0, np.zeros(1), roundoff)
+    tolerance = float(probe.tolerance[0])
+    direction = np.array([0.1, 0.0, -1.0]) / np.linalg.norm([0.1, 0.0, -1.0])
+    p = (1.0 + gap * tolerance) * direction[None]
+    seg = segment_margins(p, np.array([[1.0, 0.0, 0.0]]), np.array([np.inf]), (0.0, 0.0, 0.0), 1.0, np.zeros(1),
+                          roundoff)
+    assert seg.h[0] < 0 and bool(seg.flippable[0]) == flippable, (seg.l_minus_r, seg.tolerance, seg.t0_high)

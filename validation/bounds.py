@@ -249,7 +249,14 @@ def segment_margins(p: np.ndarray, w_light: np.ndarray, distance: np.ndarray, ce
     - the blocker's silhouette grazes the line: ``| |l| - r | <= tolerance``
       with ``[t0_low, t0_high]`` meeting ``[0, distance]``; or
     - the entry lies at an end: ``|l| <= r + tolerance`` with ``0`` or
-      ``distance`` in ``[t0_low, t0_high]``.
+      ``distance`` in ``[t0_low, t0_high]``; or
+    - the segment starts on the blocker's surface: ``| |f| - r | <=
+      tolerance``. Both renderers block a segment that starts inside a
+      blocker (:func:`reference.equations.shadow.segment_blocked`; Mitsuba's
+      ray meets the far wall), so where Mitsuba's offset start may lie inside
+      and ours outside the verdict may differ even as the segment heads away
+      from the blocker (``h < 0``, no entry ahead): a point beside a sphere
+      that touches it (campaign scene 1442).
 
     ``offset = False`` leaves Mitsuba's origin offset out (``mag = 0``): the
     bound as if Mitsuba spawned its shadow rays at the hit point, to show that
@@ -278,5 +285,6 @@ def segment_margins(p: np.ndarray, w_light: np.ndarray, distance: np.ndarray, ce
     with np.errstate(invalid="ignore"):
         on_segment = (t0_high >= 0) & (t0_low <= distance)
         at_an_end = (t0_low <= 0) & (t0_high >= 0) | np.isfinite(distance) & (t0_low <= distance) & (t0_high >= distance)
-    flippable = (np.abs(l_minus_r) <= tolerance) & on_segment | (l_minus_r <= tolerance) & at_an_end
+    flippable = ((np.abs(l_minus_r) <= tolerance) & on_segment | (l_minus_r <= tolerance) & at_an_end
+                 | (np.abs(f_norm - radius) <= tolerance))
     return SegmentMargins(l_minus_r, h, t0, distance, mag, tolerance, t0_low, t0_high, flippable)
