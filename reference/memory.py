@@ -9,8 +9,10 @@ more per post step (:mod:`reference.post` works in place beside one copy), and t
 of the output format makes (8-bit RGB for PNG, float32 for EXR; NPZ is written in pieces).
 
 The constants were measured with ``ru_maxrss`` on Linux (``docs/examples/example.toml``, float64):
-NumPy's interpreter with the backend imported holds 45 MiB; Dr.Jit's, with its LLVM back end, 130 MiB,
-and its kernel 24 bytes per float64 sample (three values per sample: the radiance before the pixel's
+NumPy's interpreter with the backend imported holds 45 MiB; Dr.Jit's, with its LLVM back end, 150 MiB: 110
+MiB measured at 8^2 with an empty kernel cache (LLVM then compiles the kernel in the process; 87 MiB with a filled
+one), and Fig 1's PNG at 1024^2, 2x2 samples, peaked at 193 MiB warm, 217 cold and once 233 while other processes
+loaded the machine, which a 130 MiB base missed by 0.3 %. Its kernel 24 bytes per float64 sample (three values per sample: the radiance before the pixel's
 mean) at 512^2 with 2x2 and 4x4 samples.
 """
 
@@ -27,7 +29,7 @@ MIB = 2**20
 #: The interpreter, NumPy and the project's modules, before a render (NumPy backend).
 BASE_NUMPY = 45 * MIB
 #: The same with Dr.Jit and its LLVM back end loaded (drjit backend).
-BASE_DRJIT = 130 * MIB
+BASE_DRJIT = 150 * MIB
 #: The NumPy backend's working set per thread: a tile's samples times the arrays its hit and shading hold.
 TILE_ARRAYS = 48
 #: The drjit backend's bytes per sample in flight, in units of the precision's item size.

@@ -35,11 +35,12 @@ def test_the_samples_in_flight_are_one_chunk():
     (".npz", 1024, 2, ()),  # every output, in chunks
     (".png", 512, 1, ("render.precision=float32",)),  # one launch
 ])
-def test_the_estimate_bounds_the_measured_peak(suffix, size, samples, settings):
+def test_the_estimate_bounds_the_measured_peak(suffix, size, samples, settings, tmp_path):
     from validation import bench
 
     overrides = ["render.backend=drjit", f"render.samples={samples}", *settings]
-    peak = bench.run_command(FIG1, suffix, size, overrides)["peak"]
+    # with an empty kernel cache (a fresh HOME), the larger peak: LLVM compiles the kernel in the process
+    peak = bench.run_command(FIG1, suffix, size, overrides, home=str(tmp_path))["peak"]
     scene = _scene(size, samples, *settings)
     estimate = memory.peak_bytes(scene, ("image", "z", "sphere", "normal") if suffix == ".npz" else ("image",),
                                  suffix, "drjit")
