@@ -66,6 +66,61 @@ def test_universe_check_passes_the_reference_and_rejects_a_flipped_yaw():
     assert outcome.verdict == checks.FAIL and "another sphere" in outcome.message
 
 
+#: Campaign seed 1's scenes nearest the universe check's bound, shrunk, by branch of the bound, each with the
+#: fraction of the bound its error reaches (a tenth or more where the campaign's reaches it): x10 of any
+#: term of :func:`validation.campaign.checks.universe_bound` or of the transforms' spread drops it below.
+UNIVERSE_NEAR_BOUND = {
+    "964: stable, the camera translated with the scene": (0.1, {
+        "camera": {"focal_length": 0.403, "field_of_view": 0.0544, "resolution": [2, 2]},
+        "render": {"numerics": "stable", "precision": "float64"},
+        "spheres": [{"center": [-0.372, 0.303, 8.01], "radius": 2.24}]}),
+    "1988: the report form's own error": (0.04, {
+        "camera": {"focal_length": 1.1088135237391499, "field_of_view": 0.5325153253348494, "resolution": [14, 11]},
+        "render": {"numerics": "report", "precision": "float64"},
+        "spheres": [{"center": [1.261072324221191, 0.8219919475324823, 5.57370076832237],
+                     "radius": 0.1437477503101299}]}),
+    "1591: the camera rotated": (0.02, {
+        "camera": {"focal_length": 203.58385715346884, "field_of_view": 271.0556005351697, "resolution": [3, 2],
+                   "yaw": -161.01191810609203, "roll": -108.37370003447086},
+        "render": {"numerics": "stable", "precision": "float64"},
+        "spheres": [{"center": [654.0, -1188.0, -2559.0], "radius": 1175.0}]}),
+}
+
+
+@pytest.mark.parametrize("name", UNIVERSE_NEAR_BOUND)
+def test_universe_bound_is_reached_on_campaign_scenes(name):
+    reached, data = UNIVERSE_NEAR_BOUND[name]
+    scene = scene_from_dict(data)
+    outcome = checks.universe(scene, scene, "")
+    assert outcome.verdict == checks.PASS and reached <= outcome.ratio <= 1, outcome
+
+
+def test_root_change_bounds_the_closer_roots_change_and_is_reached():
+    r, centre, direction = 1.0, np.array([0.3, 0.4, 5.0]), np.array([0.0, 0.0, 1.0])
+
+    def root(c):
+        h = c @ direction
+        return h - np.sqrt(r * r - (c @ c - h * h))
+
+    ell = np.hypot(0.3, 0.4)
+    disc = r * r - ell**2
+    for step in (1e-3, 1e-6):
+        worst = 0.0
+        for dc in step * np.array([[1.0, 0, 0], [0, 0, 1.0], [-0.6, -0.8, 0], [0.6, 0.8, 0]]):
+            change = abs(root(centre + dc) - root(centre))
+            bound = float(checks.root_change(step, disc, r))
+            assert change <= bound
+            worst = max(worst, change / bound)
+        assert worst > 0.5  # toward the ray (|l| shrinks): the first-order slope 1 + |l| / sqrt(disc) is met
+
+
+def test_stored_difference_is_an_ulp_only_across_a_rounding_boundary():
+    assert checks.stored_difference([1.0, 3.0], 1e-14, "float32").tolist() == [0.0, 0.0]
+    tie = 1.0 + 2.0**-24  # halfway between two float32 numbers
+    assert checks.stored_difference([tie], 1e-14, "float32").tolist() == [2.0**-23]
+    assert checks.stored_difference([tie], 1e-14, "float64").tolist() == [1e-14]
+
+
 def test_documented_rotation_is_the_reference_rotation():
     from reference.camera import world_from_camera_rotation
 

@@ -28,9 +28,11 @@ report plots it, so a bound that is never approached shows.
 - ``universe``: "moving the camera is moving the universe the other way":
   the scene rendered with its camera moved against the same scene moved into
   camera space here, by rotations built from the documented conventions
-  (not :func:`reference.camera.world_from_camera_rotation`), hits and ``z``
-  within the rounding bound of the two transforms; a scene whose camera is
-  not moved is compared with the scene and camera translated together;
+  (not :func:`reference.camera.world_from_camera_rotation`), hits outside
+  the rounding band and ``z`` within :func:`universe_bound`: the two
+  transforms' rounding carried through the root (:func:`root_change`), plus
+  each render's own error of its hit form; a scene whose camera is not moved
+  is compared with the scene and camera translated together;
 - ``ztest`` (only when asked: it is slow): ``validate shading``'s Z-test with power.
 """
 
@@ -342,6 +344,10 @@ def ztest(ours: Scene, theirs: Scene, variant: str) -> Outcome:
 
 # --- moving the universe ------------------------------------------------------------------------------
 
+#: The roundoffs (of ``|p - o|``) by which :func:`universe`'s two float64 camera transforms may differ, counted
+#: in :func:`transform_error`.
+TRANSFORM_ROUNDINGS = 42.0
+
 
 def _plane_rotation(degrees: float, e1, e2) -> np.ndarray:
     """The rotation by ``degrees`` in the plane of orthonormal ``e1``, ``e2`` that turns ``e1`` toward ``e2``.
@@ -372,22 +378,141 @@ def _moved(scene: Scene, point, direction, camera) -> Scene:
     return replace(scene, camera=camera, spheres=spheres, lights=lights)
 
 
+def transform_error(offset) -> float:
+    """The bound, per component, of the difference of the two float64 camera transforms of :func:`universe`.
+
+    ``offset`` is ``v = p - o``. Both transforms start from the same float64
+    angles (``math.radians``) and the same ``math.cos`` and ``math.sin`` of
+    them, so their exact results are one and the same ``R^T v``. Counted to
+    first order, with ``u = 2^-53``, each rounding meeting a factor of
+    ``|R| <= 1`` (a rotation's rows and columns are unit vectors, so a dot
+    product of one with ``v`` is at most ``|v|``):
+
+    - :func:`reference.camera.world_from_camera_rotation`: ``R_yaw R_pitch``
+      has one product per entry (``u``), its product with ``R_roll`` two and a
+      sum, so ``R``'s entries are within ``3 u``; ``R^T v`` adds ``3 u |v|``
+      (three products and two sums), ``R``'s error ``3 sqrt(3) u |v|``, and
+      ``v``'s rounding ``u |v|``: under ``10 u |v|``;
+    - :func:`documented_rotation`: each plane rotation's diagonal is ``1 +
+      (cos - 1)`` (within ``3 u``), the first product's entries are within
+      ``7 u``, the second's within ``7 sqrt(2) u + 3 sqrt(2) u + 2 u < 16 u``;
+      ``R^T v`` adds ``3 u |v|``, ``16 sqrt(3) u |v|`` and ``u |v|``: under
+      ``32 u |v|``;
+
+    together :data:`TRANSFORM_ROUNDINGS` ``u |v|``.
+
+    >>> transform_error((3.0, 0.0, 4.0)) / 2.0**-53
+    210.0
+    """
+    return TRANSFORM_ROUNDINGS * UNIT_ROUNDOFF["float64"] * float(np.linalg.norm(np.asarray(offset, dtype=np.float64)))
+
+
+def stored_difference(known, spread, precision: str) -> np.ndarray:
+    """How far a value within ``spread`` of the float64 ``known`` can be from it once both are stored in ``precision``.
+
+    The reference stores its camera-space inputs in the scene's precision by
+    rounding to nearest, which is monotone: a float64 value in ``[known -
+    spread, known + spread]`` rounds into ``[fl(known - spread), fl(known +
+    spread)]``. In float64 the difference is ``spread`` itself; in float32 it
+    is 0 unless the interval holds a rounding boundary, then one ulp (a
+    spread of a few float64 roundoffs almost never does).
+
+    >>> float(stored_difference(1.0, 1e-15, "float32")), float(stored_difference(1.0, 1e-15, "float64"))
+    (0.0, 1e-15)
+    >>> float(stored_difference(1.0 + 2.0**-24, 1e-15, "float32")) == 2.0**-23  # a float32 tie: one ulp
+    True
+    """
+    known, spread = np.asarray(known, dtype=np.float64), np.asarray(spread, dtype=np.float64)
+    if precision == "float64":
+        return np.broadcast_to(spread, np.broadcast(known, spread).shape).copy()
+    dtype = np.dtype(precision).type
+    low, high = (np.nextafter(known - spread, -np.inf), np.nextafter(known + spread, np.inf))  # outward
+    here = dtype(known).astype(np.float64)
+    return np.maximum(np.abs(dtype(low).astype(np.float64) - here), np.abs(dtype(high).astype(np.float64) - here))
+
+
+def root_change(dc, disc, r):
+    """The bound of the closer root's change ``|t(c + dc) - t(c)|`` when a sphere's centre moves by ``|dc|``.
+
+    With ``t = c.d - sqrt(disc)``, ``disc = r^2 - |l|^2`` and ``l`` the
+    centre's offset from the unit ray ``d``: ``c.d`` moves by at most ``|dc|``,
+    ``|l|`` by at most ``|dc|``, so ``disc`` by at most ``|dc| (2 |l| + |dc|)``,
+    and ``|sqrt(x) - sqrt(y)| = |x - y| / (sqrt(x) + sqrt(y))``::
+
+        |dt| <= |dc| (1 + (2 |l| + |dc|) / (sqrt(disc) + sqrt(max(0, disc - |dc| (2 |l| + |dc|)))))
+
+    exact (not first order) for exact arithmetic on either input; ``|dc|
+    (1 + |l| / sqrt(disc))`` to first order. ``nan`` where the ray misses.
+
+    >>> round(float(root_change(1e-12, 1.0, 1.0)) / 1e-12, 6)  # a central ray: the root moves as the centre does
+    1.0
+    >>> round(float(root_change(1e-12, 0.01, 1.0)) / 1e-12, 6)  # near the silhouette: |l| / sqrt(disc) ~ 10
+    10.949874
+    """
+    dc, disc, r = (np.asarray(v, dtype=np.float64) for v in (dc, disc, r))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ell = np.sqrt(np.maximum(r * r - disc, 0.0))
+        moved = dc * (2 * ell + dc)
+        return np.where(disc >= 0, dc * (1 + (2 * ell + dc) / (np.sqrt(disc) + np.sqrt(np.maximum(disc - moved, 0)))),
+                        np.nan)
+
+
+def universe_bound(scene: Scene, rays, marg, known, spread, a, b) -> np.ndarray:
+    """Per sphere and pixel (spheres, N, M), the bound of ``|z_a - z_b|`` of :func:`universe`'s two renders.
+
+    The two renders run the same code on the same rays (the camera's
+    intrinsics are the same, so the slopes ``x/f``, ``y/f`` are rounded
+    alike); only the camera-space centres they store differ, by the rounding
+    of the two float64 transforms (:func:`transform_error`) and then of
+    the storage in the scene's precision (:func:`stored_difference` about
+    ``known``, the centres computed without the renderer's transform: those
+    of the check's own moved scene, or the scene's own where the camera is
+    not moved). So, with ``z = t / |d|``::
+
+        |z_a - z_b| <= root_change(|dc|, disc, r) / |d| + e_z(a) + e_z(b)
+
+    (i) the stored centres' difference ``|dc|`` through :func:`root_change`,
+    and (ii) each render's own arithmetic error on its stored inputs,
+    ``e_z``: the stable hit's ``5 u z`` (docs/stability.md,
+    :data:`STABLE_Z_BOUND`), or the report form's first-order bound on its
+    own arithmetic, :attr:`validation.bounds.Margins.e_t` with no storage
+    roundoff (``K (u D + E_disc / (2 sqrt(disc)))``, ``E_disc = K u (2 D^2 +
+    r^2)``) over ``|d|``. ``marg`` is :func:`validation.bounds.margins` of
+    ``Roundoff(0, u)``; ``spread`` the per-component bound of the two
+    transforms' float64 difference; ``a``, ``b`` the two renders' ``z``.
+    """
+    u = _unit_roundoff(scene)
+    dc = np.linalg.norm(stored_difference(known, spread, scene.render.precision), axis=-1)  # (spheres,)
+    radius = np.array([s.radius for s in scene.spheres], dtype=np.float64)
+    inputs = root_change(dc[:, None, None], marg.disc, radius[:, None, None]) / rays.length
+    if scene.render.numerics == "stable":
+        with np.errstate(invalid="ignore"):
+            own = STABLE_Z_BOUND * u * (np.abs(a) + np.abs(b))
+        return inputs + own[None]
+    return inputs + 2 * marg.e_t / rays.length
+
+
 def universe(ours: Scene, theirs: Scene, variant: str) -> Outcome:
-    """Moving the camera is moving the universe the other way (module docstring)."""
+    """Moving the camera is moving the universe the other way (module docstring; bound: :func:`universe_bound`)."""
     scene = replace(ours, render=replace(ours.render, post=(), backend="numpy"))
     if not scene.spheres:
         return Outcome(NOT_TESTED, "no sphere")
     cam = scene.camera
+    centres = np.array([s.center for s in scene.spheres], dtype=np.float64)
     if cam.moved:  # the universe moved into camera space here, the camera left at the origin
         rotation = documented_rotation(cam.yaw, cam.pitch, cam.roll).T
         position = np.asarray(cam.position, dtype=np.float64)
         other = _moved(scene, lambda p: (float(v) for v in rotation @ (np.asarray(p) - position)),
                        lambda d: (float(v) for v in rotation @ np.asarray(d)),
                        replace(cam, position=(0.0, 0.0, 0.0), yaw=0.0, pitch=0.0, roll=0.0))
+        known = np.array([s.center for s in other.spheres], dtype=np.float64)
+        spread = np.array([transform_error(c - position) for c in centres])[:, None]
     else:  # the camera and the universe moved together, by half the first sphere's centre
         shift = 0.5 * np.asarray(scene.spheres[0].center, dtype=np.float64)
         other = _moved(scene, lambda p: (float(v) for v in np.asarray(p) + shift), lambda d: d,
                        replace(cam, position=tuple(float(v) for v in shift)))
+        known = centres  # the other render's centres are (c + s) - s, each sum rounded once: 2 u (|c| + |s|)
+        spread = 2 * UNIT_ROUNDOFF["float64"] * (np.abs(centres) + np.abs(shift)) * (1 + UNIT_ROUNDOFF["float64"])
     try:
         check_range(other)
     except SceneError as error:  # a moved number out of the precision's range: the comparison does not exist
@@ -396,7 +521,7 @@ def universe(ours: Scene, theirs: Scene, variant: str) -> Outcome:
     b = render(other, ("z", "sphere"), footprint_culling=False)
     u = _unit_roundoff(scene)
     rays = primary_rays(scene)
-    marg = margins(scene, rays, Roundoff(2 * u, 2 * u))
+    marg = margins(scene, rays, Roundoff(2 * u, 2 * u))  # the band: which sphere is seen is decided within it
     with np.errstate(invalid="ignore"):
         band = (marg.ambiguous(a.sphere, a.z * rays.length) | marg.ambiguous(b.sphere, b.z * rays.length)
                 | np.any(np.abs(marg.t) <= marg.e_t, axis=0))
@@ -407,13 +532,16 @@ def universe(ours: Scene, theirs: Scene, variant: str) -> Outcome:
         problems.append(f"{int(wrong.sum())} pixels see another sphere once the universe is moved (first "
                         f"[{i}, {j}]: {a.sphere[i, j]} against {b.sphere[i, j]})")
     both = (a.sphere == b.sphere) & (a.sphere >= 0) & ~band
-    e_t = np.take_along_axis(marg.e_t, np.where(both, a.sphere, 0)[None], axis=0)[0] / rays.length
+    per_sphere = universe_bound(scene, rays, margins(scene, rays, Roundoff(0.0, u)), known, spread,
+                                np.where(both, a.z, 0.0), np.where(both, b.z, 0.0))
+    bound = np.take_along_axis(per_sphere, np.where(both, a.sphere, 0)[None], axis=0)[0]
     with np.errstate(invalid="ignore"):
-        error = np.abs(a.z - b.z)
-    worst_error, worst_bound, ratio = _ratio(error[both], e_t[both])
-    beyond = both & (error > e_t)
+        error = np.abs(a.z.astype(np.float64) - b.z.astype(np.float64))
+    worst_error, worst_bound, ratio = _ratio(error[both], bound[both])
+    beyond = both & (error > bound)
     if beyond.any():
-        problems.append(f"z differs beyond the transforms' rounding bound at {int(beyond.sum())} pixels")
+        problems.append(f"z differs beyond the bound of the transforms' rounding and each render's own at "
+                        f"{int(beyond.sum())} pixels")
     return _outcome(problems, worst_error, worst_bound, ratio)
 
 
