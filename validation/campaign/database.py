@@ -13,8 +13,10 @@ scenes are missing. Tables (docs/campaign.md has queries on them):
 - ``features(mutant, seed, idx, feature)``: the generator's features of each scene;
 - ``results(mutant, seed, idx, check_name, verdict, message, error, bound,
   ratio, seconds)``: one per scene and check; ``ratio = error / bound``;
-- ``runs(run, started, finished, workers, scenes, seconds, command)``: each
-  invocation, for scenes per second.
+- ``runs(run, started, finished, workers, scenes, seconds, command, mutants)``:
+  each pass of an invocation over one list of mutants, for scenes per second;
+  ``mutants`` is that list as JSON (``[""]``: the reference alone), ``NULL``
+  where it is not known (:func:`migrate`).
 
 ``mutant`` is ``''`` for the reference itself, else a name of
 :data:`validation.mutants.MUTANTS`.
@@ -46,7 +48,7 @@ CREATE TABLE IF NOT EXISTS results (
     PRIMARY KEY (mutant, seed, idx, check_name));
 CREATE TABLE IF NOT EXISTS runs (
     run INTEGER PRIMARY KEY, started REAL NOT NULL, finished REAL, workers INTEGER, scenes INTEGER,
-    seconds REAL, command TEXT NOT NULL);
+    seconds REAL, command TEXT NOT NULL, mutants TEXT);
 """
 
 #: Seconds a write waits for a lock another process holds before the campaign stops (exit 2).
@@ -58,7 +60,36 @@ def connect(path: Path, timeout: float = LOCK_TIMEOUT) -> sqlite3.Connection:
     connection = sqlite3.connect(path, timeout=timeout, isolation_level=None)
     connection.execute("PRAGMA journal_mode = DELETE")
     connection.executescript(SCHEMA)
+    migrate(connection)
     return connection
+
+
+def run_mutants(command: str) -> str | None:
+    """Which mutants a run recorded before ``runs.mutants`` existed ran, as JSON, where its command decides it.
+
+    ``raycast campaign`` without ``--mutants`` ran one pass, on the reference;
+    with ``--mutants`` it ran two passes that share the command, the reference's
+    and the mutants', and a Python call (``run_campaign(N, S)``) may have been
+    given any: those are not known (``None``), and scenes per second leaves them out.
+
+    >>> run_mutants("raycast campaign --scenes 20 --seed 1 --out o"), run_mutants("raycast campaign --mutants 5 --out o")
+    ('[""]', None)
+    """
+    words = command.split()
+    if words[:2] != ["raycast", "campaign"] or any(w == "--mutants" or w.startswith("--mutants=") for w in words):
+        return None
+    return json.dumps([""])
+
+
+def migrate(connection: sqlite3.Connection) -> None:
+    """Bring a database of an older version up to :data:`SCHEMA`: ``runs.mutants`` added, old runs classified."""
+    columns = {row[1] for row in connection.execute("PRAGMA table_info(runs)")}
+    if "mutants" in columns:
+        return
+    with _transaction(connection):
+        connection.execute("ALTER TABLE runs ADD COLUMN mutants TEXT")
+        for run, command in connection.execute("SELECT run, command FROM runs").fetchall():
+            connection.execute("UPDATE runs SET mutants = ? WHERE run = ?", (run_mutants(command), run))
 
 
 def _finite(value):
@@ -113,11 +144,21 @@ def write_scene(connection: sqlite3.Connection, mutant: str, seed: int, result) 
                             result.warm_ups))
         connection.executemany("INSERT INTO features VALUES (?, ?, ?, ?)",
                                [(mutant, seed, result.index, f) for f in result.features])
-        connection.executemany(
-            "INSERT INTO results VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-            [(mutant, seed, result.index, row.check, row.outcome.verdict, row.outcome.message,
-              _finite(row.outcome.error), _finite(row.outcome.bound), _finite(row.outcome.ratio), row.seconds)
-             for row in result.rows])
+        connection.executemany("INSERT INTO results VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                               [_result(mutant, seed, result.index, row) for row in result.rows])
+
+
+def _result(mutant: str, seed: int, index: int, row) -> tuple:
+    """The ``results`` row of one :class:`validation.campaign.worker.CheckRow`."""
+    return (mutant, seed, index, row.check, row.outcome.verdict, row.outcome.message, _finite(row.outcome.error),
+            _finite(row.outcome.bound), _finite(row.outcome.ratio), row.seconds)
+
+
+def replace_results(connection: sqlite3.Connection, mutant: str, seed: int, rows) -> None:
+    """Rechecked ``(index, CheckRow)`` pairs in place of their ``results`` rows, in one transaction."""
+    with _transaction(connection):
+        connection.executemany("INSERT OR REPLACE INTO results VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                               [_result(mutant, seed, index, row) for index, row in rows])
 
 
 def write_crash(connection: sqlite3.Connection, mutant: str, seed: int, index: int, scene_toml: str,
@@ -131,10 +172,11 @@ def write_crash(connection: sqlite3.Connection, mutant: str, seed: int, index: i
                                [(mutant, seed, index, check, message) for check in checks])
 
 
-def start_run(connection: sqlite3.Connection, workers: int, command: str) -> int:
+def start_run(connection: sqlite3.Connection, workers: int, command: str, mutants=("",)) -> int:
+    """A new row of ``runs``: a pass of ``command`` on ``workers`` over ``mutants`` (``""``: the reference)."""
     with _transaction(connection):
-        cursor = connection.execute("INSERT INTO runs (started, workers, command) VALUES (?, ?, ?)",
-                                    (time.time(), workers, command))
+        cursor = connection.execute("INSERT INTO runs (started, workers, command, mutants) VALUES (?, ?, ?, ?)",
+                                    (time.time(), workers, command, json.dumps(list(mutants))))
     return int(cursor.lastrowid)
 
 

@@ -53,8 +53,9 @@ def summary(connection: sqlite3.Connection, seed: int) -> dict:
     failures = [{"index": i, "check": c, "verdict": v, "message": m} for i, c, v, m in q(
         "SELECT idx, check_name, verdict, message FROM results WHERE mutant = '' AND seed = ? AND verdict IN "
         "('fail', 'crash') ORDER BY idx, check_name", (seed,))]
-    runs = [{"workers": w, "scenes": n, "seconds": s, "scenes_per_second": n / s if s else None}
-            for w, n, s in q("SELECT workers, scenes, seconds FROM runs WHERE scenes > 0 ORDER BY run")]
+    runs = [{"workers": w, "scenes": n, "seconds": s, "scenes_per_second": n / s if s else None,
+             "mutants": None if m is None else json.loads(m)}
+            for w, n, s, m in q("SELECT workers, scenes, seconds, mutants FROM runs WHERE scenes > 0 ORDER BY run")]
     mutants = {}
     for mutant, n, rejecting, first in q(
             "SELECT s.mutant, COUNT(*), SUM(EXISTS (SELECT 1 FROM results r WHERE r.mutant = s.mutant AND "
@@ -72,6 +73,13 @@ def summary(connection: sqlite3.Connection, seed: int) -> dict:
 
 def _table(headers, rows) -> list:
     return [("table", headers, [[str(c) for c in row] for row in rows])]
+
+
+def _pass(mutants) -> str:
+    """A run's pass in words: ``reference``, ``mutants`` or ``unknown``."""
+    if mutants is None:
+        return "unknown"
+    return "reference" if list(mutants) == [""] else "mutants" if "" not in mutants else "reference and mutants"
 
 
 def _ratio_text(value) -> str:
@@ -109,9 +117,12 @@ def blocks(doc: dict, pictures: dict) -> list:
     out += _table(["feature", "meaning", "scenes", "failing"],
                   [[f, FEATURES.get(f, ""), c["scenes"], c["failing"]] for f, c in doc["coverage"].items()])
     out += [("h2", "Scenes per second")]
-    out += _table(["run", "workers", "scenes", "seconds", "scenes per second"],
-                  [[k + 1, r["workers"], r["scenes"], f"{r['seconds']:.1f}", _ratio_text(r["scenes_per_second"])]
-                   for k, r in enumerate(doc["runs"])])
+    out += [("p", "Each pass of a command over its scenes, the reference's or the mutants' (a mutant pass reruns "
+                  "scenes whose kernels are compiled already, so only the reference's passes measure fresh scenes; "
+                  "'unknown': a run recorded before the database said which).")]
+    out += _table(["run", "pass", "workers", "scenes", "seconds", "scenes per second"],
+                  [[k + 1, _pass(r.get("mutants")), r["workers"], r["scenes"], f"{r['seconds']:.1f}",
+                    _ratio_text(r["scenes_per_second"])] for k, r in enumerate(doc["runs"])])
     if doc["mutants"]:
         out += [("h2", "Mutants"), ("p", "Each mutant of validation/mutants.py run on the first scenes: how many "
                                          "reject it (a check fails).")]
@@ -196,7 +207,8 @@ def worst_scenes(connection: sqlite3.Connection, seed: int) -> list[tuple[str, i
 
 
 def write_report(out: Path, connection: sqlite3.Connection, client, settings) -> dict:
-    """``out/report.md``, ``out/report.html``, their plot and pictures (rendered on the cluster); the summary."""
+    """``out/report.md``, ``out/report.html``, their plot and pictures (rendered on the cluster of ``client``, or
+    here where it is ``None``); the summary, ``out/summary.json``."""
     from ..report_pictures import write_scene
     from .worker import scene_pictures
 
@@ -204,10 +216,11 @@ def write_report(out: Path, connection: sqlite3.Connection, client, settings) ->
     ratio_plot(connection, settings.seed, out / "report_ratios.png")
     pictures = {}
     wanted = worst_scenes(connection, settings.seed)
-    futures = [client.submit(scene_pictures, settings, index, check, pure=False) for check, index in wanted]
+    futures = [client.submit(scene_pictures, settings, index, check, pure=False) if client else None
+               for check, index in wanted]
     for (check, index), future in zip(wanted, futures):
-        try:
-            result = future.result()
+        try:  # without a client (a recheck run here), in this process
+            result = future.result() if future is not None else scene_pictures(settings, index, check)
         except Exception:  # noqa: BLE001  (a scene that crashes its worker has no pictures; its row says so)
             result = None
         if result is not None:
