@@ -75,32 +75,50 @@ def failures_table(doc: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _reference(run: dict) -> bool:
+    """Whether a run was a pass over reference scenes alone (a run recorded before the database said so: no)."""
+    return run.get("mutants") == [""]
+
+
 def _rates(doc: dict, workers: int) -> list[float]:
-    return sorted(r["scenes_per_second"] for r in doc["runs"] if r["workers"] == workers and r["scenes_per_second"])
+    """The reference passes' scenes per second on ``workers`` workers, sorted."""
+    return sorted(r["scenes_per_second"] for r in doc["runs"]
+                  if r["workers"] == workers and r["scenes_per_second"] and _reference(r))
 
 
 def speed_paragraph(doc: dict) -> str:
-    """Scenes per second at 1 and 2 workers here, and what a 100-worker cluster would take for 100,000 scenes."""
-    parts, per_worker = [], []
+    """Scenes per second at 1 and 2 workers here, and what a 100-worker cluster would take for 100,000 scenes.
+
+    Only passes over reference scenes count: a mutant pass reruns scenes
+    whose Dr.Jit kernels are compiled and cached already, several times
+    faster than a fresh scene, which compiles its own, as a cluster's workers
+    would, per scene shape.
+    """
+    parts, missing, per_worker = [], [], []
     for workers in (1, 2):
         rates = _rates(doc, workers)
         name = f"{workers} worker{'s' if workers > 1 else ''}"
         if not rates:
-            parts.append(f"not measured on {name}")
+            missing.append(name)
             continue
         span = f"{rates[0]:.2f}" if len(rates) == 1 else f"{rates[0]:.2f} to {rates[-1]:.2f}"
         parts.append(f"{span} scenes per second on {name}")
-        per_worker.append(rates[-1] / workers)
-    text = (f"On this 2-core machine, shared with other work, the campaign ran {parts[0]} and {parts[1]} (each "
-            "run's scenes over its whole wall time, the cluster's start and the shrinking of failures included; "
-            "the low ends are runs while other work loaded the machine).")
+        per_worker += [rates[0] / workers, rates[-1] / workers]
+    unknown = sum(1 for r in doc["runs"] if r.get("mutants") is None)
+    left_out = "mutant passes, on scenes whose Dr.Jit kernels are compiled already, left out" + (
+        f", and {unknown} run{'s' if unknown > 1 else ''} that did not record its pass" if unknown else "")
+    if not parts:
+        return f"*Scenes per second not measured: no run is known to be a pass over reference scenes ({left_out}).*\n"
+    text = (f"On this 2-core machine, shared with other work, passes over reference scenes ran {' and '.join(parts)}"
+            f"{', none on ' + missing[0] if missing else ''} (wall time, the cluster's start included; "
+            f"{left_out}).")
     if per_worker:
-        rate = min(per_worker)
-        hours = CLUSTER_SCENES / (rate * CLUSTER_WORKERS) / 3600
-        text += (f" At {rate:.2f} scenes per second per worker, the fastest runs' slower rate, {CLUSTER_WORKERS} "
-                 f"workers would run {CLUSTER_SCENES:,} scenes in about {hours:.1f} hours, if the scheduler keeps "
-                 "them busy: a scene is one task of a second or two, and Dask's scheduler hands out thousands of "
-                 "tasks per second.")
+        low, high = min(per_worker), max(per_worker)
+        hours = [CLUSTER_SCENES / (rate * CLUSTER_WORKERS) / 3600 for rate in (high, low)]
+        span = f"{hours[0]:.1f}" if low == high else f"{hours[0]:.1f} to {hours[1]:.1f}"
+        text += (f" A fresh scene compiles its kernels, as a cluster's workers would: at "
+                 f"{low:.2f}{'' if low == high else f' to {high:.2f}'} scenes per second per worker, "
+                 f"{CLUSTER_WORKERS} workers would run {CLUSTER_SCENES:,} scenes in {span} hours.")
     return text + "\n"
 
 

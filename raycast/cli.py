@@ -375,6 +375,19 @@ def _campaign_parser(sub) -> None:
     campaign.add_argument("--no-shrink", action="store_true", help="do not shrink failing scenes")
     campaign.add_argument("--json", default=None, type=OUTPUT_FILE, metavar="FILE",
                           help="write the campaign's summary (DIR/summary.json) here too")
+    campaign.add_argument("--recheck", default=None, type=_campaign_check, metavar="CHECK",
+                          help="run no new scene: check CHECK again on every scene DIR/campaign.sqlite records "
+                               "(the mutants' included), replacing its rows, failures and the report")
+
+
+def _campaign_check(text: str) -> str:
+    """``text`` if it names a check of ``raycast campaign`` (imported only when the option is given)."""
+    from validation.campaign.checks import CHECKS, OPTIONAL_CHECKS
+
+    names = (*CHECKS, *OPTIONAL_CHECKS)
+    if text not in names:
+        raise argparse.ArgumentTypeError(f"must be one of {', '.join(names)}, got {text!r}")
+    return text
 
 
 def run_render(args) -> int:

@@ -45,7 +45,7 @@ from .checks import CHECKS, CRASH, FAIL, OPTIONAL_CHECKS
 from .generator import FEATURES, GENERATOR_VERSION, dict_without_empty, generate
 from .worker import Faults, Settings, choose, run_scene
 
-__all__ = ["ALLOWED_FAILURES", "Summary", "run_campaign", "main"]
+__all__ = ["ALLOWED_FAILURES", "Recheck", "Summary", "recheck", "run_campaign", "main"]
 
 #: How many times a local cluster's scheduler runs a scene whose worker dies before it gives up (a crash).
 ALLOWED_FAILURES = 2
@@ -100,23 +100,25 @@ def _stopped(path: Path, error: BaseException) -> SceneError:
     return SceneError(str(path), "", f"cannot write: {why}")
 
 
-def _write_failures(out: Path, mutant: str, result) -> None:
+def _failures_folder(out: Path, mutant: str) -> Path:
+    return out / "failures" if not mutant else out / "mutants" / mutant / "failures"
+
+
+def _write_failures(out: Path, mutant: str, index: int, rows) -> None:
     from ..records import write_text
 
-    folder = out / "failures" if not mutant else out / "mutants" / mutant / "failures"
-    for row in result.rows:
+    for row in rows:
         if row.outcome.verdict == FAIL and row.shrunk:
             message = row.outcome.message.replace("\n", " ")
-            write_text(folder / f"{row.check}-{result.index}.toml",
-                       f"# raycast campaign: check {row.check} fails on scene {result.index} (shrunk)"
+            write_text(_failures_folder(out, mutant) / f"{row.check}-{index}.toml",
+                       f"# raycast campaign: check {row.check} fails on scene {index} (shrunk)"
                        f"{' under mutant ' + mutant if mutant else ''}:\n# {message}\n{row.shrunk}")
 
 
 def _write_crash_file(out: Path, mutant: str, index: int, scene_toml: str, message: str) -> None:
     from ..records import write_text
 
-    folder = out / "failures" if not mutant else out / "mutants" / mutant / "failures"
-    write_text(folder / f"crash-{index}.toml", f"# raycast campaign: scene {index} killed its worker on every "
+    write_text(_failures_folder(out, mutant) / f"crash-{index}.toml", f"# raycast campaign: scene {index} killed its worker on every "
                f"try{' under mutant ' + mutant if mutant else ''}:\n# {message}\n{scene_toml}")
 
 
@@ -186,7 +188,8 @@ def run_campaign(scenes: int, seed: int, out: str | Path, *, scheduler: str | No
                 "generator_version": GENERATOR_VERSION, "features": FEATURES, "seed": seed, "scenes": scenes,
                 "checks": list(checks), "variant": chosen,
                 "versions": {name: _version(name) for name in ("raycast-reference", "mitsuba", "drjit", "distributed")}})
-            run = database.start_run(connection, int(workers_now or 0), command or f"run_campaign({scenes}, {seed})")
+            run = database.start_run(connection, int(workers_now or 0), command or f"run_campaign({scenes}, {seed})",
+                                     mutants)
         except sqlite3.Error as error:
             raise _stopped(path, error) from None
         settings = Settings(seed=seed, variant=chosen, checks=checks, shrink=shrink, faults=faults)
@@ -212,7 +215,7 @@ def run_campaign(scenes: int, seed: int, out: str | Path, *, scheduler: str | No
                     else:
                         result = future.result()
                         database.write_scene(connection, mutant, seed, result)
-                        _write_failures(out, mutant, result)
+                        _write_failures(out, mutant, result.index, result.rows)
                         failures += any(r.outcome.verdict == FAIL for r in result.rows)
                 except (sqlite3.Error, OSError) as error:
                     raise _stopped(path, error) from None
@@ -248,6 +251,112 @@ def run_campaign(scenes: int, seed: int, out: str | Path, *, scheduler: str | No
     return Summary(ran, total, counts.get(FAIL, 0), counts.get(CRASH, 0), seconds, int(workers_now or 0))
 
 
+@dataclass(frozen=True)
+class Recheck:
+    """What a recheck did: the rows recomputed, those whose verdict or ratio changed, and seconds."""
+
+    rows: int
+    changed: int
+    seconds: float
+
+
+#: Scenes per task and per transaction of a recheck.
+RECHECK_BATCH = 50
+
+
+def recheck(check: str, scenes: int, seed: int, out: str | Path, *, scheduler: str | None = None,
+            workers: int | None = None, shrink: bool = True, local: bool = False, batch: int = RECHECK_BATCH,
+            report: bool = True, progress: bool | None = None,
+            lock_timeout: float = database.LOCK_TIMEOUT) -> Recheck:
+    """Check ``check`` again on every recorded scene ``0 .. scenes - 1`` of ``seed``, the mutants' included.
+
+    Each scene's row is recomputed as the campaign computed it
+    (:func:`validation.campaign.worker.recheck_scenes`: the scene drawn
+    from ``(seed, index)``, a mutant's under :func:`validation.mutants.mutated`
+    and :func:`validation.mutants.our_scene`, Mitsuba's variant the
+    campaign's) and replaces the stored one, ``batch`` scenes per task and per
+    transaction; the check's failure files are rewritten (the reference's
+    failures shrunk, unless ``shrink`` is false; the mutants', as in a
+    campaign, not), then the report and ``summary.json``. Scenes that crashed
+    their worker keep their rows. On the cluster of ``scheduler``, a
+    ``LocalCluster`` of ``workers``, or, with ``local``, in this process. A
+    recheck is not a run: ``runs`` (scenes per second) is left as it was.
+    """
+    from tqdm import tqdm
+
+    from .worker import WarmUp, recheck_scenes
+
+    out = Path(out)
+    path = out / DATABASE
+    if not path.is_file():
+        raise SceneError(str(path), "", "no campaign database to recheck (run raycast campaign first)")
+    try:
+        connection = database.connect(path, lock_timeout)
+        stored = database.meta(connection)
+        pending = {}
+        for mutant, index in connection.execute(
+                "SELECT mutant, idx FROM scenes WHERE seed = ? AND idx < ? AND status = 'done' ORDER BY mutant, idx",
+                (seed, scenes)):
+            pending.setdefault(mutant, []).append(index)
+        before = {(m, i): (v, r) for m, i, v, r in connection.execute(
+            "SELECT mutant, idx, verdict, ratio FROM results WHERE seed = ? AND check_name = ?", (seed, check))}
+    except (sqlite3.Error, OSError) as error:
+        raise _stopped(path, error) from None
+    if stored.get("generator_version") != GENERATOR_VERSION:
+        raise SceneError(str(path), "", f"was written by generator version {stored.get('generator_version')}, "
+                         f"this is version {GENERATOR_VERSION}: its scenes cannot be drawn again")
+    settings = Settings(seed=seed, variant=stored.get("variant") or "", checks=(check,), shrink=shrink)
+    tasks = [(replace(settings, mutant=mutant, shrink=shrink and not mutant), tuple(indices[k:k + batch]))
+             for mutant, indices in pending.items() for k in range(0, len(indices), batch)]
+    start, rows, changed = time.perf_counter(), 0, 0
+    client = cluster = None
+    if not local:
+        client, cluster = _cluster(scheduler, workers)
+    show = sys.stderr.isatty() if progress is None else progress
+    try:
+        if client is not None:
+            client.register_plugin(WarmUp(settings.variant))
+            from distributed import as_completed
+
+            futures = {client.submit(recheck_scenes, *task, pure=False, retries=1): k for k, task in enumerate(tasks)}
+            done = ((futures[f], f.result()) for f in as_completed(futures))
+        else:
+            done = enumerate(recheck_scenes(*task) for task in tasks)
+        bar = tqdm(total=sum(len(t[1]) for t in tasks), desc=f"recheck {check}", unit="scene", file=sys.stderr,
+                   disable=not show)
+        for k, result in done:
+            mutant = tasks[k][0].mutant
+            try:
+                database.replace_results(connection, mutant, seed, result)
+                for index, row in result:
+                    (_failures_folder(out, mutant) / f"{check}-{index}.toml").unlink(missing_ok=True)
+                    _write_failures(out, mutant, index, (row,))
+            except (sqlite3.Error, OSError) as error:
+                raise _stopped(path, error) from None
+            rows += len(result)
+            changed += sum(before.get((mutant, i)) != (r.outcome.verdict, database._finite(r.outcome.ratio))
+                           for i, r in result)
+            bar.update(len(tasks[k][1]))
+        bar.close()
+        seconds = time.perf_counter() - start
+        try:
+            rechecks = {**stored.get("rechecks", {}), check: {"rows": rows, "changed": changed, "at": time.time()}}
+            database.set_meta(connection, {"rechecks": rechecks})
+            if report:
+                from .report import write_report
+
+                write_report(out, connection, client, replace(settings, checks=tuple(stored.get("checks", CHECKS))))
+        except (sqlite3.Error, OSError) as error:
+            raise _stopped(path, error) from None
+    finally:
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+        connection.close()
+    return Recheck(rows, changed, seconds)
+
+
 def main(args) -> int:
     """``raycast campaign --scenes N --seed S --out DIR [--scheduler ADDRESS] [--workers K] ...``."""
     import shutil
@@ -255,6 +364,22 @@ def main(args) -> int:
     from ..mutants import MUTANTS
 
     command = shlex.join(["raycast", *sys.argv[1:]])
+    if args.recheck:
+        done = recheck(args.recheck, args.scene_count, args.seed, args.out, scheduler=args.scheduler,
+                       workers=args.workers, shrink=not args.no_shrink)
+        if args.json:
+            try:
+                shutil.copyfile(Path(args.out) / "summary.json", args.json)
+            except OSError as error:
+                raise _stopped(Path(args.json), error) from None
+        connection = database.connect(Path(args.out) / DATABASE)
+        failing = connection.execute("SELECT COUNT(DISTINCT idx) FROM results WHERE mutant = '' AND seed = ? AND "
+                                     "verdict IN ('fail', 'crash')", (args.seed,)).fetchone()[0]
+        connection.close()
+        print(f"raycast campaign: {args.recheck} rechecked on {done.rows} recorded scenes in {args.out} (the "
+              f"mutants' included) in {done.seconds:.1f} s, {done.changed} rows changed; {failing} reference scenes "
+              f"failing; report: {Path(args.out) / 'report.html'}", file=sys.stderr)
+        return 1 if failing else 0
     summary = run_campaign(args.scene_count, args.seed, args.out, scheduler=args.scheduler, workers=args.workers,
                            ztest=args.ztest, variant=args.variant, shrink=not args.no_shrink, command=command,
                            report=not args.mutants)

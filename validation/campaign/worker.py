@@ -185,29 +185,46 @@ def _fails(name: str, settings: Settings):
     return fails
 
 
+def check_row(name: str, data: dict, source: str, settings: Settings) -> CheckRow:
+    """Check ``name`` on the scene file ``data`` (:func:`run_check`), timed, its scene shrunk where it fails."""
+    begun = time.perf_counter()
+    outcome = run_check(name, data, source, settings)
+    seconds = time.perf_counter() - begun
+    shrunk = ""
+    if outcome.verdict == FAIL and settings.shrink:
+        small = shrink(data, _fails(name, settings), settings.shrink_budget)
+        shrunk = tomli_w.dumps(dict_without_empty(small))
+    return CheckRow(name, outcome, seconds, shrunk)
+
+
+def _source(settings: Settings, index: int) -> str:
+    return f"campaign seed {settings.seed} scene {index}"
+
+
 def run_scene(settings: Settings, index: int) -> SceneResult:
     """Scene ``index``: drawn, every check run, each failure shrunk; the rows for the client to write."""
     start = time.perf_counter()
     warm_up(settings.variant)
     settings.faults.inject(index)
     data, features = generate(settings.seed, index)
-    source = f"campaign seed {settings.seed} scene {index}"
-    rows = []
-    for name in settings.checks:
-        begun = time.perf_counter()
-        outcome = run_check(name, data, source, settings)
-        seconds = time.perf_counter() - begun
-        shrunk = ""
-        if outcome.verdict == FAIL and settings.shrink:
-            small = shrink(data, _fails(name, settings), settings.shrink_budget)
-            shrunk = tomli_w.dumps(dict_without_empty(small))
-        rows.append(CheckRow(name, outcome, seconds, shrunk))
+    rows = [check_row(name, data, _source(settings, index), settings) for name in settings.checks]
     return SceneResult(index, tomli_w.dumps(dict_without_empty(data)), tuple(features), tuple(rows),
                        time.perf_counter() - start, f"{socket.gethostname()}:{os.getpid()}", len(_WARM_UPS))
+
+
+def recheck_scenes(settings: Settings, indices: tuple[int, ...]) -> list[tuple[int, CheckRow]]:
+    """``settings.checks`` again on each scene of ``indices``, as :func:`run_scene` runs them (``raycast campaign
+    --recheck``): drawn from ``(seed, index)``, under ``settings.mutant``; one batch, for one transaction."""
+    warm_up(settings.variant)
+    rows = []
+    for index in indices:
+        data, _ = generate(settings.seed, index)
+        rows += [(index, check_row(name, data, _source(settings, index), settings)) for name in settings.checks]
+    return rows
 
 
 def scene_pictures(settings: Settings, index: int, check: str):
     """The pictures of ``validate``'s reports for ``check`` on scene ``index`` (``None`` where it makes none)."""
     warm_up(settings.variant)
     data, _ = generate(settings.seed, index)
-    return run_check(check, data, f"campaign seed {settings.seed} scene {index}", settings).pictures
+    return run_check(check, data, _source(settings, index), settings).pictures
