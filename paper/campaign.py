@@ -106,7 +106,7 @@ def speed_paragraph(doc: dict) -> str:
         per_worker += [rates[0] / workers, rates[-1] / workers]
     unknown = sum(1 for r in doc["runs"] if r.get("mutants") is None)
     left_out = "mutant passes, on scenes whose Dr.Jit kernels are compiled already, left out" + (
-        f", and {unknown} run{'s' if unknown > 1 else ''} that did not record its pass" if unknown else "")
+        f", and {unknown} older run{'s' if unknown > 1 else ''} of unknown pass" if unknown else "")
     if not parts:
         return f"*Scenes per second not measured: no run is known to be a pass over reference scenes ({left_out}).*\n"
     text = (f"On this 2-core machine, shared with other work, passes over reference scenes ran {' and '.join(parts)}"

@@ -111,7 +111,7 @@ def test_the_speed_paragraph_extrapolates_from_reference_passes_only():
     runs = [run(2, 0.4, [""]), run(2, 3.8, ["farther_root"]), run(1, 0.5, [""]), run(1, 9.0, None)]
     text = speed_paragraph({"runs": runs})
     assert "0.50 scenes per second on 1 worker and 0.40 scenes per second on 2 workers" in text
-    assert "1 run that did not record" in text and "3.8" not in text and "9.0" not in text
+    assert "1 older run of unknown pass" in text and "3.8" not in text and "9.0" not in text
     hours = 100_000 / (0.2 * 100) / 3600  # the slowest per-worker rate, 0.4 / 2
     assert f"0.20 to 0.50 scenes per second per worker, 100 workers would run 100,000 scenes in 0.6 to {hours:.1f} " \
            "hours" in text
