@@ -20,6 +20,10 @@ campaign cannot write (a full disk, a lock held too long by another
 process) ends it with one line and exit code 2; the scenes already written
 stay.
 
+``recheck`` (``--recheck CHECK``) runs one check again on every recorded
+scene, the mutants' included, and replaces its rows: a changed bound reaches
+the database without a new campaign.
+
 From Python::
 
     from validation.campaign import run_campaign
