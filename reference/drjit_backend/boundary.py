@@ -332,9 +332,10 @@ class Shading:
 
 
 #: Rounds of the search that places a junction along a curve, each cutting its interval in :data:`SECTIONS`
-#: (to a node's arc over 16^2).
-ROUNDS = 2
-SECTIONS = 16
+#: (to a node's arc over 256): one round of 256 places it as two of 16 do, in one shading call instead of two
+#: (the points are few; a call's cost is its own).
+ROUNDS = 1
+SECTIONS = 256
 
 
 def junction_pairs(curve, jump):
