@@ -55,6 +55,20 @@ def extrapolated_difference(scene, field, component, h, weights=None):
     return richardson([finite_difference(scene, field, component, (s,), weights)[0] for s in (h, 2 * h, 4 * h)])
 
 
+def edge_difference(scene, field, component, weights=None):
+    """Central differences of ``sum(weights * I)`` at :data:`validation.edge_gradients.EDGE_STEPS`
+    extrapolated to 0, ``I`` the pixel integrals by the quadrature that follows the edges
+    (:func:`validation.edge_gradients.edge_integrals`): ``(value, spread)``."""
+    from validation.edge_gradients import EDGE_STEPS, edge_integrals, richardson
+
+    weights = 1.0 if weights is None else weights
+    values = []
+    for h in EDGE_STEPS:
+        plus, minus = (edge_integrals(perturbed(scene, field, component, s * h)) for s in (1, -1))
+        values.append(float((weights * (plus - minus)).sum() / (2 * h)))
+    return richardson(values)
+
+
 def check(scene, fields, steps=(0.02, 0.04), loss=total, weights=None, extrapolate=False):
     """Each ``(field, component)`` of ``fields``: the gradient against central differences (``extrapolate``:
     at ``steps[0]`` times 1, 2, 4, extrapolated to 0); returns the rows ``(field, component, ours, fd,
@@ -126,6 +140,24 @@ def test_a_flat_spheres_silhouette_moves_as_its_area_grows(precision):
         exact.append(3 * scale * (silhouette_area(centre + e, r) - silhouette_area(centre - e, r)) / (2 * h) / pixel)
     ours = [grads["spheres[0].radius"], *grads["spheres[0].center"]]
     np.testing.assert_allclose(ours, exact, rtol=1e-4 if precision == "float64" else 1e-3)
+
+
+def test_the_edge_following_reference_integrates_a_flat_silhouette_exactly():
+    """:func:`validation.edge_gradients.edge_integrals` (the pixel integrals by a quadrature cut at every
+    edge, tangency and crossing) on an ambient-only sphere on black: the image's sum is the silhouette's
+    area in pixels, and its differences at a step of 1e-5 its derivative in the radius (closed forms)."""
+    from validation.edge_gradients import edge_integrals
+
+    sphere = {"center": [0.1, 0.05, 4.0], "radius": 0.7, "ambient": 1.0, "lambert": 0.0}
+    scene = scene_of([sphere], size=16, samples=1, shadows=False)
+    pixel = (1.0 / 16) ** 2
+    scale = reference.render(scene).dynamic_range_scale
+    centre, r, h = np.array([0.1, 0.05, 4.0]), 0.7, 1e-5
+    np.testing.assert_allclose(edge_integrals(scene).sum(), 3 * scale * silhouette_area(centre, r) / pixel,
+                               rtol=1e-9)
+    plus, minus = (edge_integrals(perturbed(scene, "spheres[0].radius", 0, s * h)).sum() for s in (1, -1))
+    exact = 3 * scale * (silhouette_area(centre, r + h) - silhouette_area(centre, r - h)) / (2 * h) / pixel
+    np.testing.assert_allclose((plus - minus) / (2 * h), exact, rtol=1e-6)
 
 
 def test_the_quadrature_error_falls_faster_than_the_nodes_grow(monkeypatch):
@@ -208,13 +240,16 @@ def test_occlusion_and_a_directional_shadow_every_field():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="ours 5.30 against central differences that do not converge in the step: "
-                   "5.32, 5.44, 5.52, 5.62, 5.91 at 0.08, 0.04, 0.02, 0.01, 0.005 (the sphere at z = 9 moves its "
-                   "silhouette 0.013 pixels for 0.005, under the lattice's 1/64 pixel); a silhouette correction "
-                   "along the columns as well as the rows (each weighted by the silhouette normal's share) moved "
-                   "ours to 5.29, so the gap is not the rows' tangency at the top and bottom alone")
-def test_the_large_spheres_y_where_the_silhouette_correction_does_not_reach():
-    check(scene_of([FRONT, BACK], [SUN]), [("spheres[1].center", 1)])
+def test_the_large_spheres_y_against_the_edge_following_reference():
+    """The large sphere's centre y: the lattice's central differences do not converge in the step (5.32,
+    5.44, 5.52, 5.62, 5.91 at 0.08 ... 0.005: at z = 9 a step of 0.005 moves its silhouette 0.013 pixels,
+    under the lattice's 1/64), those of the quadrature that follows the edges do (:func:`edge_difference`:
+    5.2797 to 1e-9 from steps of 2e-5 to 8e-5); ours within 1 % of them."""
+    scene = scene_of([FRONT, BACK], [SUN])
+    _, grads = reference.gradient(scene, total, ["spheres[1].center"])
+    fd, spread = edge_difference(scene, "spheres[1].center", 1)
+    assert spread < 1e-3 * abs(fd)
+    assert abs(grads["spheres[1].center"][1] - fd) <= 0.01 * abs(fd), (grads["spheres[1].center"][1], fd)
 
 
 def l2_case(size=24, samples=16):
@@ -241,6 +276,19 @@ def test_the_l2_loss_against_extrapolated_differences():
     scene, loss, weights = l2_case(24, 64)
     check(scene, [("spheres[0].center", 0), ("spheres[0].center", 1)], steps=(0.005,), loss=loss,
           weights=weights, extrapolate=True)
+
+
+def test_the_l2_loss_in_the_radius_against_the_edge_following_reference():
+    """The L2 loss's radius, whose central differences on the lattice do not converge in the step here:
+    the front sphere's silhouette has an extreme a fraction of a pixel inside a pixel, and the steps that
+    move an edge across enough of the lattice's points move that extreme across the pixel's edge, where the
+    pixel's value goes as the 3/2 power of the depth. Against the differences of the pixel integrals by a
+    quadrature that follows the edges (:func:`edge_difference`)."""
+    scene, loss, weights = l2_case(24, 16)
+    _, grads = reference.gradient(scene, loss, ["spheres[0].radius"])
+    fd, spread = edge_difference(scene, "spheres[0].radius", 0, weights)
+    assert spread < 1e-3 * abs(fd)
+    assert abs(grads["spheres[0].radius"] - fd) <= 0.01 * abs(fd), (grads["spheres[0].radius"], fd)
 
 
 def test_a_point_lights_shadow():

@@ -19,6 +19,16 @@ squared difference to a target rendered with the front sphere moved by
   silhouette (the target's is 0.05 away), that is percents at ``h = 0.02``:
   the mean of the differences at 0.02 and 0.04 was 5 % below the limit on
   the centre, and 40 % on the radius;
+- central differences at the steps :data:`EDGE_STEPS` (extrapolated alike) of
+  the pixel integrals by a quadrature that follows the edges
+  (:func:`edge_integrals`), which converge where the lattice's cannot: the
+  front sphere's silhouette has an extreme about 0.03 pixels inside a pixel,
+  whose value goes as the 3/2 power of that depth, and the lattice's steps
+  (0.08 pixels of edge motion at the smallest) move it across the pixel's
+  edge; on the L2 loss's radius, where that pixel's weight differs from its
+  neighbour's, the lattice's differences were 7 % above this reference (one
+  pixel: -7.2 on the lattice, -11.04 by a quadrature of that pixel alone that
+  splits each line at the silhouette's root);
 - :func:`reference.gradient` at ``--spp`` (ours, with the boundary term), and
   without the boundary term (``boundary=False``: the interior term alone);
 - Mitsuba's ``direct`` integrator differentiated by Dr.Jit (its AD: the
@@ -104,14 +114,16 @@ def richardson(values) -> tuple[float, float]:
     return float(near), float(abs(near - far) / 2)
 
 
-def finite_differences(scene, fd_scene, target, steps):
+def finite_differences(scene, fd_scene, target, steps, image_of=None):
     """Per loss and field: ``(value, spread)`` of the loss's derivative by central differences of the image
     at ``steps`` (``h, 2h, 4h``) extrapolated to 0 (:func:`richardson`):
     ``sum_p (dloss/dI_p) (I_p(theta + h) - I_p(theta - h))/(2h)``, the loss's derivative ``dloss/dI_p`` at
     ``scene``'s image (``1`` for ``J``, ``2 (I - target)/n`` for the mean squared difference), the image's
-    at ``fd_scene`` (more samples: converged)."""
+    at ``fd_scene`` (more samples: converged). ``image_of(scene)``: the image differenced, by default
+    :func:`reference.render`'s."""
     from reference import render
 
+    image_of = image_of or (lambda moved: render(moved).image)
     image = render(scene).image
     weights = {"sum": np.ones_like(image), "L2": 2 * (image - target) / image.size}
     out = {}
@@ -119,10 +131,15 @@ def finite_differences(scene, fd_scene, target, steps):
         for field, component in fields:
             values = []
             for h in steps:
-                plus, minus = (render(_moved(fd_scene, field, component, s * h)).image for s in (1, -1))
+                plus, minus = (image_of(_moved(fd_scene, field, component, s * h)) for s in (1, -1))
                 values.append(float((weights[loss] * (plus - minus)).sum() / (2 * h)))
             out[(loss, field, component)] = richardson(values)
     return out
+
+
+#: The steps of :func:`edge_integrals`' differences: an edge moves a few thousandths of a pixel, well
+#: inside the distance of any silhouette's extreme to a pixel's edge in the table's scene.
+EDGE_STEPS = (2e-5, 4e-5, 8e-5)
 
 
 def ours(scene, target, boundary=True):
@@ -291,6 +308,7 @@ def measure(size: int = 64, spp: int = 16, fd_spp: int = 64, seeds: int = 4, ste
     target = render(moved).image
     fd_scene = replace(scene, render=replace(scene.render, samples=fd_spp))
     fd = finite_differences(scene, fd_scene, target, steps)
+    edge = finite_differences(scene, scene, target, EDGE_STEPS, edge_integrals)
     full, _ = ours(scene, target)
     interior, _ = ours(scene, target, boundary=False)
     timed = table_scene(size, time_spp)
@@ -308,9 +326,11 @@ def measure(size: int = 64, spp: int = 16, fd_spp: int = 64, seeds: int = 4, ste
         for field, component in fields:
             key = (loss, field, component)
             rows.append({"loss": loss, "field": field if component is None else f"{field}[{component}]",
-                         "fd": fd[key][0], "fd_spread": fd[key][1], "ours": full[key], "interior": interior[key],
+                         "fd": fd[key][0], "fd_spread": fd[key][1], "edge_fd": edge[key][0],
+                         "edge_fd_spread": edge[key][1], "ours": full[key], "interior": interior[key],
                          **{name: column.get(key) for name, column in columns.items()}})
-    return {"size": size, "spp": spp, "fd_spp": fd_spp, "seeds": seeds, "steps": list(steps), "rows": rows,
+    return {"size": size, "spp": spp, "fd_spp": fd_spp, "seeds": seeds, "steps": list(steps),
+            "edge_steps": list(EDGE_STEPS), "rows": rows,
             "times": times, "time_spp": time_spp, "cost": costs}
 
 
@@ -327,13 +347,15 @@ def table(data: dict) -> str:
     names = [n for n in ("direct", "projective", "projective_independent") if n in data["rows"][0]]
     heads = {"direct": "Mitsuba `direct` AD", "projective": "`direct_projective` (stratified)",
              "projective_independent": "`direct_projective` (independent)"}
-    lines = [f"| loss | field | FD ({data['fd_spp']}² spp) | ours | interior only | "
-             + " | ".join(heads[n] for n in names) + " |",
-             "|:--|:--|--:|--:|--:|" + "--:|" * len(names)]
+    edge = "edge_fd" in data["rows"][0]
+    lines = [f"| loss | field | FD ({data['fd_spp']}² spp) | " + ("FD, edges followed | " if edge else "")
+             + "ours | interior only | " + " | ".join(heads[n] for n in names) + " |",
+             "|:--|:--|--:|" + ("--:|" if edge else "") + "--:|--:|" + "--:|" * len(names)]
     for row in data["rows"]:
-        fd = row["fd"]
-        lines.append(f"| {row['loss']} | `{row['field']}` | {fd:.4g} ± {row['fd_spread']:.2g} | "
-                     f"{_cell(row['ours'], fd)} | {_cell(row['interior'], fd)} | "
+        fd = row["edge_fd"] if edge else row["fd"]  # the percentages: against the reference that follows the edges
+        lines.append(f"| {row['loss']} | `{row['field']}` | {row['fd']:.4g} ± {row['fd_spread']:.2g} | "
+                     + (f"{_cell((row['edge_fd'], row['edge_fd_spread']), row['fd'])} | " if edge else "")
+                     + f"{_cell(row['ours'], fd)} | {_cell(row['interior'], fd)} | "
                      + " | ".join(_cell(row[n], fd) for n in names) + " |")
     times = data["times"]
     lines.append("")
@@ -361,6 +383,11 @@ def table(data: dict) -> str:
     fd = (f"finite differences at steps {', '.join(map(str, data['steps']))} extrapolated to 0 (± half the "
           f"difference of the two extrapolations)" if len(data["steps"]) == 3 else
           f"finite differences at steps {', '.join(map(str, data['steps']))} (± half their difference)")
+    if "edge_steps" in data:
+        fd += (f"; FD, edges followed: the same differences at steps {', '.join(map(str, data['edge_steps']))} "
+               f"of the pixel integrals by a quadrature cut at every edge, tangency and crossing of the image's "
+               f"curves (where a silhouette's extreme lies just inside a pixel, the first column's steps move it "
+               f"across the pixel's edge); the percentages are against it, its own against the first column")
     lines.append(f"Table: {data['size']} × {data['size']} pixels, {data['spp']}² samples per pixel (Mitsuba: "
                  f"{data['spp'] ** 2} per pixel, mean ± half the range over {data['seeds']} seeds); {fd}. "
                  + timing + ".")
@@ -391,3 +418,216 @@ def main(argv=None) -> int:
 
 if __name__ == "__main__":
     raise SystemExit(main())
+
+
+# --- a reference that follows the image's edges ----------------------------------------------------
+
+
+def _cosine_nodes(count: int):
+    """Gauss-Legendre nodes on ``[0, 1]`` mapped by ``(1 - cos(pi t))/2``, and their weights: an integrand
+    that goes as the square root of the distance to either end of the piece becomes smooth in ``t``."""
+    t, w = np.polynomial.legendre.leggauss(count)
+    t, w = (t + 1) / 2, w / 2
+    return (1 - np.cos(np.pi * t)) / 2, w * np.pi / 2 * np.sin(np.pi * t)
+
+
+def _curve_points(moved):
+    """Per curve of ``moved`` (a camera-space scene of spheres and lights, no stripes): a function from angles
+    to its camera-space points (the silhouettes, and with shadows every shadow edge and terminator)."""
+    from reference.equations import edges
+
+    centre = [np.asarray(s.center, np.float64) for s in moved.spheres]
+    radius = [float(s.radius) for s in moved.spheres]
+    out = []
+    for c, r in zip(centre, radius):
+        if c @ c > r * r:
+            out.append(lambda phi, k=edges.tangency_circle((0.0, 0.0, 0.0), c, r): edges.circle_points(*k, phi))
+    if not moved.render.shadows:
+        return out
+    for light in moved.lights:
+        direction = None if light.direction is None else np.asarray(light.direction, np.float64)
+        position = None if light.position is None else np.asarray(light.position, np.float64)
+        for j, (cj, rj) in enumerate(zip(centre, radius)):
+            if position is None:
+                rim = edges.terminator_circle(cj, rj, direction)
+            elif np.linalg.norm(cj - position) > rj:
+                rim = edges.tangency_circle(position, cj, rj)
+            else:
+                continue
+            out.append(lambda phi, k=rim: edges.circle_points(*k, phi))  # the terminator on sphere j
+            for ck, rk in zip(centre, radius):
+                if ck is not cj:
+                    out.append(lambda phi, k=rim, ck=ck, rk=rk: edges.cast_from_light(
+                        edges.circle_points(*k, phi), direction, position, ck, rk))
+    return out
+
+
+def _curve_v(moved, points, along: int = 1):
+    """``v(phi)``: the pixel coordinate ``v`` (``along = 0``: ``u``) of a curve's points at the angles ``phi``."""
+    from reference.equations import edges
+
+    return lambda phi: edges.pixel_coordinates(edges.project(points(phi)), moved.camera)[:, along]
+
+
+def _extremes_v(moved, dense: int = 4096) -> np.ndarray:
+    """The pixel coordinate ``v`` of every curve's local extremes in ``v`` (where a line of constant ``y`` is
+    tangent to it): bracketed on ``dense`` angles, refined by golden sections to roundoff."""
+    out = []
+    golden = (np.sqrt(5) - 1) / 2
+    for points in _curve_points(moved):
+        v = _curve_v(moved, points)
+        phi = np.arange(dense) * (2 * np.pi / dense)
+        values = v(phi)
+        for sign in (1, -1):
+            a = sign * values
+            left, right = np.roll(a, 1), np.roll(a, -1)
+            found = np.flatnonzero(np.isfinite(a) & np.isfinite(left) & np.isfinite(right) & (a > left)
+                                   & (a >= right))
+            lo, hi = phi[found] - 2 * np.pi / dense, phi[found] + 2 * np.pi / dense
+            for _ in range(80):
+                x1, x2 = hi - golden * (hi - lo), lo + golden * (hi - lo)
+                larger = sign * v(x1) > sign * v(x2)
+                hi, lo = np.where(larger, x2, hi), np.where(larger, lo, x1)
+            out.append(v((lo + hi) / 2))
+    out = np.concatenate(out) if out else np.zeros(0)
+    return out[np.isfinite(out)]
+
+
+def _crossings(moved, lines_v, dense: int = 4096, along: int = 1):
+    """Where each curve crosses each line ``v = lines_v[l]``: ``(line, u)`` pairs, found as sign changes of
+    ``v(phi) - v_l`` on ``dense`` angles and refined by bisection in ``phi`` (hidden stretches included: a
+    cut there costs nothing). ``along = 0``: the lines ``u = lines_v[l]``, and the ``v`` of the crossings."""
+    from reference.equations import edges
+
+    found_lines, found_u = [], []
+    phi = np.arange(dense + 1) * (2 * np.pi / dense)
+    order = np.argsort(lines_v)
+    sorted_v = lines_v[order]
+    for points in _curve_points(moved):
+        v = _curve_v(moved, points, along)
+        values = v(phi)
+        # the lines strictly between the ends of each of the polyline's segments, by a search in the sorted lines
+        a, b = values[:-1], values[1:]
+        ok = np.isfinite(a) & np.isfinite(b)
+        low, high = np.where(ok, np.minimum(a, b), 0.0), np.where(ok, np.maximum(a, b), 0.0)
+        first = np.searchsorted(sorted_v, low, side="right")
+        count = np.maximum(np.searchsorted(sorted_v, high, side="left") - first, 0)
+        q = np.repeat(np.arange(len(a)), count)
+        line = order[np.repeat(first, count) + np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)]
+        lo, hi = phi[q], phi[q + 1]
+        target = lines_v[line]
+        below = values[q] < target
+        for _ in range(55):
+            mid = (lo + hi) / 2
+            under = v(mid) < target
+            go_right = under == below
+            lo, hi = np.where(go_right, mid, lo), np.where(go_right, hi, mid)
+        u = edges.pixel_coordinates(edges.project(points((lo + hi) / 2)), moved.camera)[:, 1 - along]
+        found_lines.append(line)
+        found_u.append(u)
+    if not found_lines:
+        return np.zeros(0, np.int64), np.zeros(0)
+    return np.concatenate(found_lines), np.concatenate(found_u)
+
+
+def _meetings_v(moved, dense: int = 256) -> np.ndarray:
+    """The pixel coordinate ``v`` where two curves cross in the image (a shadow edge passing behind a
+    silhouette): crossings of their ``dense``-point polylines, refined by Newton's method in the two angles."""
+    from reference.equations import edges
+
+    def uv(points, phi):
+        return edges.pixel_coordinates(edges.project(points(phi)), moved.camera)
+
+    curves = _curve_points(moved)
+    phi = np.arange(dense + 1) * (2 * np.pi / dense)
+    out = []
+    for a in range(len(curves)):
+        for b in range(a + 1, len(curves)):
+            pa, pb = uv(curves[a], phi), uv(curves[b], phi)
+            p0, r = pa[:-1, None, :], (pa[1:] - pa[:-1])[:, None, :]
+            q0, s = pb[None, :-1, :], (pb[1:] - pb[:-1])[None, :, :]
+            with np.errstate(all="ignore"):
+                cross = r[..., 0] * s[..., 1] - r[..., 1] * s[..., 0]
+                t = ((q0 - p0)[..., 0] * s[..., 1] - (q0 - p0)[..., 1] * s[..., 0]) / cross
+                w = ((q0 - p0)[..., 0] * r[..., 1] - (q0 - p0)[..., 1] * r[..., 0]) / cross
+            i, j = np.nonzero((t >= 0) & (t < 1) & (w >= 0) & (w < 1))
+            if len(i) == 0:
+                continue
+            x, y = phi[i] + t[i, j] * (phi[1] - phi[0]), phi[j] + w[i, j] * (phi[1] - phi[0])
+            for _ in range(30):  # Newton on uv_a(x) - uv_b(y) = 0
+                e = 1e-7
+                f = uv(curves[a], x) - uv(curves[b], y)
+                da = (uv(curves[a], x + e) - uv(curves[a], x - e)) / (2 * e)
+                db = -(uv(curves[b], y + e) - uv(curves[b], y - e)) / (2 * e)
+                det = da[:, 0] * db[:, 1] - da[:, 1] * db[:, 0]
+                with np.errstate(all="ignore"):
+                    x = x - (f[:, 0] * db[:, 1] - f[:, 1] * db[:, 0]) / det
+                    y = y - (da[:, 0] * f[:, 1] - da[:, 1] * f[:, 0]) / det
+            out.append(uv(curves[a], x)[:, 1])
+    out = np.concatenate(out) if out else np.zeros(0)
+    return out[np.isfinite(out)]
+
+
+def edge_integrals(scene, rows: int = 12, nodes: int = 6) -> np.ndarray:
+    """The image's pixel integrals ``(1/|p|) int_p L ds`` (``(N, M, 3)``, output orientation) by a
+    quadrature that follows its edges, as a reference for derivatives by differences at small steps.
+
+    Each pixel row (a range of ``y``) is cut at every curve's extremes in
+    ``y`` (:func:`_extremes_v`); on each piece, ``rows`` lines of constant
+    ``y`` at cosine-mapped Gauss-Legendre nodes (:func:`_cosine_nodes`: an
+    integrand that goes as the square root of the distance to an end, as at a
+    silhouette's extreme, is smooth in the node's variable). Each line is cut
+    at the pixels' edges and wherever a curve crosses it (:func:`_crossings`:
+    silhouettes, shadow edges, terminators, each from its closed form), and
+    each piece takes ``nodes`` cosine-mapped nodes. The nodes move with the
+    curves, so the quadrature is a smooth function of the scene's values
+    between the events where two cuts meet: central differences converge in
+    the step where the lattice's (a step must move an edge across many of its
+    points) cannot, as at a silhouette's extreme a fraction of a pixel inside
+    a pixel. Radiance: the renderer's
+    (:class:`reference.drjit_backend.boundary.Shading`), in float64. Spheres
+    apart (no intersecting pair) and without stripes.
+    """
+    from reference import camera as camera_rays
+    from reference.drjit_backend.boundary import Shading
+    from reference.drjit_backend.device import types
+
+    moved = camera_rays.move_universe(scene)
+    camera = moved.camera
+    n, m = camera.resolution
+    scale = camera.focal_length / camera.field_of_view
+    cut, weight = _cosine_nodes(rows)
+    x_cut, x_weight = _cosine_nodes(nodes)
+    # the rows' cuts: where a line of constant y is tangent to a curve, a curve crosses a pixel's edge or
+    # two curves cross
+    _, at_edges = _crossings(moved, np.arange(n + 1, dtype=np.float64), along=0)
+    extremes = np.sort(np.concatenate([_extremes_v(moved), at_edges, _meetings_v(moved)]))
+    lines_v, lines_w = [], []
+    for j in range(m):
+        v_cuts = np.concatenate([[j], extremes[(extremes > j) & (extremes < j + 1)], [j + 1]])
+        for a, b in zip(v_cuts[:-1], v_cuts[1:]):
+            lines_v.append(a + (b - a) * cut)
+            lines_w.append((b - a) * weight)
+    lines_v, lines_w = np.concatenate(lines_v), np.concatenate(lines_w)
+    line_of, crossing_u = _crossings(moved, lines_v)
+    order = np.argsort(line_of, kind="stable")
+    line_of, crossing_u = line_of[order], crossing_u[order]
+    starts = np.searchsorted(line_of, np.arange(len(lines_v) + 1))
+    u_edges = np.arange(n + 1, dtype=np.float64)
+    points, weights, pixels = [], [], []
+    for k, (v, wv) in enumerate(zip(lines_v, lines_w)):
+        u = crossing_u[starts[k]:starts[k + 1]]
+        us = np.sort(np.concatenate([u_edges, u[(u > 0) & (u < n)]]))
+        lo, hi = us[:-1], us[1:]
+        keep = hi > lo
+        lo, hi = lo[keep], hi[keep]
+        pu = lo[:, None] + (hi - lo)[:, None] * x_cut
+        points.append(np.stack([pu.ravel(), np.full(pu.size, v)], axis=1))
+        weights.append(((hi - lo)[:, None] * x_weight * wv).ravel())
+        pixels.append(np.repeat(np.floor((lo + hi) / 2).astype(np.int64) * m + int(np.floor(v)), nodes))
+    uv = np.concatenate(points)
+    s = np.stack([(uv[:, 0] / n - 0.5) / scale, (uv[:, 1] / m - 0.5) * m / (scale * n)], axis=1)
+    radiance = Shading(moved, T64=types("float64")).at(s)
+    out = np.zeros((n * m, 3))
+    np.add.at(out, np.concatenate(pixels), radiance * np.concatenate(weights)[:, None])
+    return out.reshape(n, m, 3)[::-1]  # output orientation: the largest X in the top row
