@@ -416,9 +416,6 @@ def main(argv=None) -> int:
     return 0
 
 
-if __name__ == "__main__":
-    raise SystemExit(main())
-
 
 # --- a reference that follows the image's edges ----------------------------------------------------
 
@@ -631,3 +628,7 @@ def edge_integrals(scene, rows: int = 12, nodes: int = 6) -> np.ndarray:
     out = np.zeros((n * m, 3))
     np.add.at(out, np.concatenate(pixels), radiance * np.concatenate(weights)[:, None])
     return out.reshape(n, m, 3)[::-1]  # output orientation: the largest X in the top row
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
