@@ -239,7 +239,6 @@ def test_occlusion_and_a_directional_shadow_every_field():
                                          ("spheres[1].radius", 0)])
 
 
-@pytest.mark.slow
 def test_the_large_spheres_y_against_the_edge_following_reference():
     """The large sphere's centre y: the lattice's central differences do not converge in the step (5.32,
     5.44, 5.52, 5.62, 5.91 at 0.08 ... 0.005: at z = 9 a step of 0.005 moves its silhouette 0.013 pixels,
