@@ -587,7 +587,6 @@ def edge_integrals(scene, rows: int = 12, nodes: int = 6) -> np.ndarray:
     """
     from reference import camera as camera_rays
     from reference.drjit_backend.boundary import Shading
-    from reference.drjit_backend.device import types
 
     moved = camera_rays.move_universe(scene)
     camera = moved.camera
@@ -624,7 +623,7 @@ def edge_integrals(scene, rows: int = 12, nodes: int = 6) -> np.ndarray:
         pixels.append(np.repeat(np.floor((lo + hi) / 2).astype(np.int64) * m + int(np.floor(v)), nodes))
     uv = np.concatenate(points)
     s = np.stack([(uv[:, 0] / n - 0.5) / scale, (uv[:, 1] / m - 0.5) * m / (scale * n)], axis=1)
-    radiance = Shading(moved, T64=types("float64")).at(s)
+    radiance = Shading(moved).at(s)
     out = np.zeros((n * m, 3))
     np.add.at(out, np.concatenate(pixels), radiance * np.concatenate(weights)[:, None])
     return out.reshape(n, m, 3)[::-1]  # output orientation: the largest X in the top row

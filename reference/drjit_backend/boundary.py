@@ -31,7 +31,6 @@ from ..albedo import Stripes
 from ..numerics import numerics_for
 from ..numpy_backend.radiance import shade
 from ..sphere_arrays import SphereArrays
-from . import kernel
 from .ops import DRJIT
 
 #: Quadrature nodes per pixel of a curve's length in the image (at least :data:`MIN_NODES` per curve).
@@ -253,19 +252,15 @@ def _may_cast(cj, rj, ck, rk, direction, position):
 
 
 class Shading:
-    """The renderer's radiance (after the dynamic-range scale) at any rays of a camera-space scene, in
-    float64 (:meth:`at`): the Dr.Jit kernel's (:func:`reference.drjit_backend.kernel.radiance_at`) given the
-    float64 types ``T64`` of a device and up to :data:`~reference.drjit_backend.kernel.UNROLLED_SPHERES`
-    spheres, else the NumPy backend's (:func:`reference.numpy_backend.radiance.shade`). Both are the same
-    equations; the kernel shades a call's points in one launch, where NumPy's cost is per point."""
+    """The NumPy backend's radiance (after the dynamic-range scale) at any rays of a camera-space scene, in
+    float64 (:meth:`at`)."""
 
-    def __init__(self, moved, numerics: str | None = None, T64=None):
+    def __init__(self, moved, numerics: str | None = None):
         self.scene = replace(moved, render=replace(moved.render, precision="float64", post=(),
                                                    numerics=numerics or moved.render.numerics))
         self.spheres = SphereArrays(self.scene, np.float64)
         self.numerics = numerics_for(self.scene.render.numerics)
         self.scale = dynamic_range.dynamic_range_scale(self.scene.render, len(self.scene.lights))
-        self.T64 = T64 if T64 is not None and self.spheres.count <= kernel.UNROLLED_SPHERES else None
 
     def at(self, s) -> np.ndarray:
         """The radiance at the rays ``s`` (``(K, 2)`` slopes): ``(K, 3)``.
@@ -273,17 +268,9 @@ class Shading:
         The nearest hit is the report's loop ("we simply iterate through every
         object in our universe ... render only point with the closest
         non-negative Z", the numerics' hit per sphere), and the shading is
-        the renderer's at those hits.
+        :func:`reference.numpy_backend.radiance.shade` at those hits.
         """
-        if self.T64 is None:
-            return self.on(s, *self.front(s))
-        T = self.T64
-        radiance, _, _ = kernel.radiance_at(self.scene, T, T.Float(s[:, 0]), T.Float(s[:, 1]))
-        return self._read(radiance)
-
-    def _read(self, radiance) -> np.ndarray:
-        dr.eval(*radiance)
-        return np.stack([c.numpy() for c in radiance], axis=1) * self.scale
+        return self.on(s, *self.front(s))
 
     def front(self, s):
         """The nearest hit's ``z`` and sphere (-1 for none) at the rays ``s``."""
@@ -297,15 +284,9 @@ class Shading:
 
     def on(self, s, z, ids) -> np.ndarray:
         """The radiance at the rays ``s`` as if they met the spheres ``ids`` at ``z`` (``(K, 3)``, 0 where
-        ``ids`` is -1)."""
-        hit = ids >= 0
-        if self.T64 is not None:
-            T = self.T64
-            radiance, _, _ = kernel.radiance_at(self.scene, T, T.Float(s[:, 0]), T.Float(s[:, 1]),
-                                                T.Float(np.where(hit, z, np.inf)),
-                                                T.UInt(np.where(hit, ids, 0xFFFFFFFF).astype(np.uint32)))
-            return self._read(radiance)
+        ``ids`` is -1): :func:`reference.numpy_backend.radiance.shade`."""
         out = np.zeros((len(s), 3))
+        hit = ids >= 0
         if hit.any():
             out[hit] = shade(np.ascontiguousarray(s[hit, 0]), np.ascontiguousarray(s[hit, 1]), z[hit], ids[hit],
                              self.scene, self.spheres, self.numerics)
@@ -423,7 +404,7 @@ def boundary_loss(moved, values, fixed, image_grad: np.ndarray, T64, spheres: se
     found = curves(moved, spheres, lights)
     if not found:
         return total, found
-    shading = Shading(moved, T64=T64) if shading is None else shading
+    shading = Shading(moved) if shading is None else shading
     area = edges.pixel_area(camera)
     side = SIDE * math.sqrt(area)
     padded = np.zeros((image_grad.shape[0] + 1, image_grad.shape[1] + 1, 3))  # row N, column M: outside
@@ -519,7 +500,7 @@ def silhouette_correction(moved, values, image_grad, T64, spheres: set, samples:
     xs, ys = camera_rays.ray_slopes(camera, samples, dtype)
     width = camera.field_of_view / (n * camera.focal_length)  # a pixel, in slopes
     derivative = (shading if shading is not None and shading.scene.render.numerics == "report"
-                  else Shading(moved, "report", T64))
+                  else Shading(moved, "report"))
     total = T64.Float(0)
     nodes, gauss_weights = np.polynomial.legendre.leggauss(GAUSS)
     for k in sorted(spheres):

@@ -394,9 +394,9 @@ def gradient(scene: Scene, loss, fields, *, where: str | None = None, boundary: 
         moved = camera_rays.move_universe(scene)
         n, m = scene.camera.resolution
         per_pixel = np.asarray(per_pixel.numpy(), np.float64).reshape(n, m, 3)[::-1]  # render orientation
-        T64 = types("float64", where)
-        values, fixed = params.camera_space(moved, T64)
-        settle, shading = params.settle, Shading(moved, T64=T64)
-        boundary_loss(moved, values, fixed, per_pixel, T64, spheres, lights, settle, shading)
-        silhouette_correction(moved, values, per_pixel, T64, spheres, scene.render.samples, settle, shading)
+        values, fixed = params.camera_space(moved, types("float64", where))
+        settle, shading = params.settle, Shading(moved)
+        boundary_loss(moved, values, fixed, per_pixel, types("float64", where), spheres, lights, settle, shading)
+        silhouette_correction(moved, values, per_pixel, types("float64", where), spheres, scene.render.samples,
+                              settle, shading)
     return float(value.numpy().ravel()[0]), params.gradients()

@@ -107,41 +107,12 @@ def trace(scene: CameraSpaceScene, T: Types, samples: int, params=None, *, filte
         z, ids = _nearest_unrolled(T, formulas, sx, sy, centre, radius, spheres)
     else:
         z, ids = _nearest_culled(T, formulas, scene, spheres.arrays, s, k, col, sx, sy, centre, radius)
-    return _shade(scene, T, formulas, spheres, grads, sx, sy, z, ids, params is not None, filtered)
-
-
-def radiance_at(scene: CameraSpaceScene, T: Types, sx, sy, z=None, ids=None):
-    """The kernel's radiance (before the dynamic-range scale) at any rays ``(sx, sy)``, not yet evaluated.
-
-    The nearest hit is the kernel's (:func:`_nearest_unrolled`), or, given
-    ``z`` and ``ids`` (``0xFFFFFFFF``: none), the rays meet those spheres
-    there; the shading is :func:`trace`'s. Scenes of up to
-    :data:`UNROLLED_SPHERES` spheres (the culling lists are a lattice's).
-    Returns ``(radiance, z, ids)``.
-    """
-    dtype = np.dtype(scene.render.precision)
-    formulas = numerics_for(scene.render.numerics, DRJIT)
-    spheres = Spheres(scene, T, dtype)
-    if spheres.count > UNROLLED_SPHERES:
-        raise ValueError(f"radiance_at takes up to {UNROLLED_SPHERES} spheres, not {spheres.count}")
-    spheres.read_entries()
-    if z is None:
-        z, ids = _nearest_unrolled(T, formulas, sx, sy, [dr.detach(c) for c in spheres.center],
-                                   dr.detach(spheres.radius), spheres)
-    radiance, z, ids, _ = _shade(scene, T, formulas, spheres, {}, sx, sy, z, ids, False, True)
-    return radiance, z, ids
-
-
-def _shade(scene, T, formulas, spheres: Spheres, grads, sx, sy, z, ids, differentiated: bool, filtered: bool):
-    """:func:`trace`'s shading of the rays ``(sx, sy)`` at their hits ``(z, ids)``: ``(radiance, z, ids,
-    normal)``. ``differentiated``: the hit's ``z`` again, from the spheres' values that carry gradients."""
-    dtype = np.dtype(scene.render.precision)
     hit = ids != 0xFFFFFFFF
     which = dr.select(hit, ids, 0)
     pick = _per_sphere(T, which, spheres)
     center = tuple(pick(c) for c in spheres.center)
     r = pick(spheres.radius)
-    if differentiated:  # the hit's z again, outside the loop, so that it carries the gradient of the centre and radius
+    if params is not None:  # the hit's z again, outside the loop, so that it carries the gradient of the centre and radius
         z = dr.select(hit, formulas.hit(sx, sy, *center, r), math.inf)
 
     # "the point of intersection ... P(z) = [z(x/f), z(y/f), z]. We can compute the surface normal"
@@ -164,7 +135,7 @@ def _shade(scene, T, formulas, spheres: Spheres, grads, sx, sy, z, ids, differen
             summed = shading.add_light(total, rgb, lambert, specular, lam, spec, lit, ops=DRJIT)
             return tuple(formulas.saturate(c) for c in summed)
 
-        if not differentiated and len(scene.lights) >= LIGHT_LOOP:
+        if params is None and len(scene.lights) >= LIGHT_LOOP:
             total = _light_loop(T, tuple(total), p, light_table(scene, spheres.arrays, T, dtype), add, formulas.toward_light)
         else:
             shadow_grids = bool(scene.render.shadows) and spheres.count > UNROLLED_SPHERES
