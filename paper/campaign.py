@@ -137,9 +137,13 @@ def summary_paragraph(doc: dict) -> str:
         text += " It stayed below a tenth in " + ", ".join(f"`{c}`" for c in loose) + "."
     if doc["mutants"]:
         rejected = [m for m, r in doc["mutants"].items() if r["rejecting"]]
-        scenes = max(r["scenes"] for r in doc["mutants"].values())
-        text += (f" Of the {len(doc['mutants'])} mutants of `validation/mutants.py`, {len(rejected)} were rejected "
-                 f"by at least one of the first {scenes} scenes.")
+        counts = sorted({r["scenes"] for r in doc["mutants"].values()})
+        span = f"{counts[0]:,}" if len(counts) == 1 else f"{counts[0]:,} to {counts[-1]:,}"
+        text += (f" Of the {len(doc['mutants'])} mutants of `validation/mutants.py`, each run on the first {span} "
+                 f"scenes, {len(rejected)} were rejected.")
+        for name, r in doc["mutants"].items():
+            if not r["rejecting"]:
+                text += f" No scene of {r['scenes']:,} rejected `{name}`, argued equivalent there."
     return text + "\n"
 
 
