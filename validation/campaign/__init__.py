@@ -397,6 +397,7 @@ def main(args) -> int:
         except OSError as error:
             raise _stopped(Path(args.json), error) from None
     print(f"raycast campaign: {summary.scenes} scenes in {args.out} ({summary.scenes_run} run now in "
-          f"{summary.seconds:.1f} s on {summary.workers} workers); {summary.failures} failing, {summary.crashes} "
+          f"{summary.seconds:.1f} s on {summary.workers} worker{'s' if summary.workers != 1 else ''}); "
+          f"{summary.failures} failing, {summary.crashes} "
           f"crashed; report: {Path(args.out) / 'report.html'}", file=sys.stderr)
     return 1 if summary.failures or summary.crashes else 0
