@@ -261,7 +261,7 @@ EXPECTED = [
     ("mutants.md", "| `farther_root` | the farther root of the quadratic chosen | `synthetic_a` | `synthetic_a`, "
                    "`synthetic_b` | 2 | rejected |  |"),
     ("mutants.md", "| `strict_discriminant` | `>` for `>=` in the discriminant test (a tangent ray culled) | none | "
-                   "none | 0 | equivalent | equivalent at any finite precision"),
+                   "none | 0 | equivalent | its `>` is equivalent at any finite precision"),
     # synthetic_a: farther_root rejected by both commands, the rest by shading; own_sphere_shadows changes it
     ("kill_matrix.md", "| `synthetic_a` | GS | · | S | S | S | S | S | S | S | **pass** | S | S | S |"),
     ("kill_matrix.md", "| `synthetic_d` | – | – |"),  # no mutant run on it

@@ -142,9 +142,11 @@ MUTANTS = (
            ((HIT, "hit_report", _farther_root), (HIT, "hit_stable", _farther_root))),
     Mutant("strict_discriminant", "`>` for `>=` in the discriminant test (a tangent ray culled)",
            ((HIT, "hit_report", _strict_discriminant), (HIT, "hit_stable", _strict_discriminant)),
-           unseen="equivalent at any finite precision of comparison: it changes only rays whose discriminant is "
-                  "exactly 0, and a tangent ray's verdict lies within the rounding bound of either answer, so no "
-                  "check against another renderer can decide it (no pixel centre of these scenes is one)"),
+           unseen="its `>` is equivalent at any finite precision of comparison: it changes only rays whose "
+                  "discriminant is exactly 0, and a tangent ray's verdict lies within the rounding bound of either "
+                  "answer, so no check against another renderer can decide it (no pixel centre of these scenes is "
+                  "one); it also computes the stable hit in the report form, which the campaign's universe check "
+                  "rejects on 3 of its first 1,000 scenes, all stable ones, by that form's rounding"),
     Mutant("exponent_plus_one", "the specular exponent k + 1",
            ((SHADING, "specular_report", _exponent_plus_one), (SHADING, "specular_stable", _exponent_plus_one))),
     Mutant("lambert_unclamped", "the Lambert term not clamped at 0", ((SHADING, "lambertian", _lambert_unclamped),)),
@@ -158,9 +160,11 @@ MUTANTS = (
            (("reference.camera", "world_from_camera_rotation", _yaw_flipped),)),
     Mutant("own_sphere_shadows", "a shadow ray that tests its own sphere",
            (("reference.equations.shadow", "may_shadow", _own_sphere_shadows),),
-           unseen="equivalent in the reference: a light counts only where n.l > 0, and there the segment leaves "
-                  "the point's own sphere, which segment_blocked counts as a blocker only if the point is inside "
-                  "it by more than a rounding; testing it changes no pixel"),
+           unseen="changes no pixel of these scenes: a light counts only where n.l > 0, and there the segment "
+                  "leaves the point's own sphere, which segment_blocked counts as a blocker only if the point is "
+                  "inside it by more than a rounding; not equivalent: the campaign's shading check rejects it on 8 "
+                  "of its first 1,000 scenes, at points of spheres small against their distance (0.1-1.5 % here), "
+                  "lit at n.l of 0.07 to 0.99"),
     *(Mutant(f"lambert_{colour}_x1.001", f"the {colour} Lambert weight alone 0.1 % high (a per-channel control)",
              scene=_channel_lambert(c)) for c, colour in enumerate(("red", "green", "blue"))),
 )
