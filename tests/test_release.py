@@ -210,7 +210,7 @@ def test_the_writers_scrub_machine_paths(tmp_path):
 
 def test_scrubbing_replaces_whole_path_components_only():
     prefix = str(CHECKOUT)
-    # ``<prefix>x`` is not the checkout; it may lie under another prefix (a clone in /tmp: ``<tmp>/...x/y``)
+    # ``<prefix>x`` is not the checkout; it may lie under another prefix (a clone in the temporary folder)
     first, second = scrub_paths(f"{prefix}x/y {prefix}/y").split(" ")
     assert second == "<checkout>/y" and "<checkout>" not in first and first.endswith(f"{CHECKOUT.name}x/y")
     assert scrub_paths(("a", [f"'{prefix}'"], 3, None)) == ("a", ["'<checkout>'"], 3, None)
