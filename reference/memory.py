@@ -18,7 +18,6 @@ mean) at 512^2 with 2x2 and 4x4 samples.
 
 from __future__ import annotations
 
-import os
 import resource
 
 import numpy as np

@@ -16,7 +16,7 @@ from unittest import mock
 import numpy as np
 import pytest
 
-from reference import Camera, Light, Scene, Sphere, render
+from reference import Camera, Light, Scene, Sphere
 from reference.render import BACKENDS
 from reference.scene import RenderSettings
 from reference.scenefile import scene_from_dict

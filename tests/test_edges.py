@@ -8,8 +8,6 @@ its spread. A check asks ``|ours - fd| <= max(1 % |fd|, spread)`` and
 that the spread itself is under 2 % (else the check could not fail).
 """
 
-from dataclasses import replace
-
 import numpy as np
 import pytest
 

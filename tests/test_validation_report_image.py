@@ -50,8 +50,6 @@ def test_the_ztest_keeps_direct_only_where_forced_shadows_change_no_pixel(mi, ch
 
 
 def test_all_lights_steps_over_back_faces_as_trace_front_does():
-    from validation.mitsuba import all_lights, trace as mitsuba_trace
-
     inside = scene_from_dict({"spheres": [{"center": [0, 0, 0.5], "radius": 3}, {"center": [0, 0, 2], "radius": 0.5}],
                               "lights": [{"direction": [0, 0, -1]}]}, "<test>")
     assert dict(attribution.pixel_centres(inside).options)["front_steps"] == 1
