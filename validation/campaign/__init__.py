@@ -361,21 +361,26 @@ def recheck(check: str, scenes: int, seed: int, out: str | Path, *, scheduler: s
     return Recheck(rows, changed, seconds)
 
 
-def main(args) -> int:
-    """``raycast campaign --scenes N --seed S --out DIR [--scheduler ADDRESS] [--workers K] ...``."""
+def _copy_summary(out, json_path) -> None:
+    """``--json FILE``: ``out/summary.json`` copied there, if asked (a failed copy ends in one line, exit 2)."""
     import shutil
 
+    if json_path:
+        try:
+            shutil.copyfile(Path(out) / "summary.json", json_path)
+        except OSError as error:
+            raise _stopped(Path(json_path), error) from None
+
+
+def main(args) -> int:
+    """``raycast campaign --scenes N --seed S --out DIR [--scheduler ADDRESS] [--workers K] ...``."""
     from ..mutants import MUTANTS
 
     command = shlex.join(["raycast", *sys.argv[1:]])
     if args.recheck:
         done = recheck(args.recheck, args.scene_count, args.seed, args.out, scheduler=args.scheduler,
                        workers=args.workers, shrink=not args.no_shrink)
-        if args.json:
-            try:
-                shutil.copyfile(Path(args.out) / "summary.json", args.json)
-            except OSError as error:
-                raise _stopped(Path(args.json), error) from None
+        _copy_summary(args.out, args.json)
         connection = database.connect(Path(args.out) / DATABASE)
         failing = connection.execute("SELECT COUNT(DISTINCT idx) FROM results WHERE mutant = '' AND seed = ? AND "
                                      "verdict IN ('fail', 'crash')", (args.seed,)).fetchone()[0]
@@ -391,11 +396,7 @@ def main(args) -> int:
         run_campaign(min(args.mutants, args.scene_count), args.seed, args.out, scheduler=args.scheduler,
                      workers=args.workers, mutants=tuple(m.name for m in MUTANTS), ztest=args.ztest,
                      variant=args.variant, shrink=False, command=command)
-    if args.json:
-        try:
-            shutil.copyfile(Path(args.out) / "summary.json", args.json)
-        except OSError as error:
-            raise _stopped(Path(args.json), error) from None
+    _copy_summary(args.out, args.json)
     print(f"raycast campaign: {summary.scenes} scenes in {args.out} ({summary.scenes_run} run now in "
           f"{summary.seconds:.1f} s on {summary.workers} worker{'s' if summary.workers != 1 else ''}); "
           f"{summary.failures} failing, {summary.crashes} "
