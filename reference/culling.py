@@ -117,12 +117,13 @@ def blockers(points, light, spheres: SphereArrays) -> list[int]:
     center, radius = spheres.center64, spheres.radius64  # float64, as the scene holds them
     if light.direction is not None:
         axes = light_frame(light.direction)
-        points, center = points @ axes.T, center @ axes.T
-        lo, hi = points.min(axis=0), points.max(axis=0)
+        points, center = axes @ points.T, center @ axes.T  # the points as rows of components (a fast reduction)
+        lo, hi = points.min(axis=1), points.max(axis=1)
         hi[2] = np.inf  # along the light, only the near end bounds the segments
     else:
         position = np.asarray(light.position, np.float64)
-        lo, hi = np.minimum(points.min(axis=0), position), np.maximum(points.max(axis=0), position)
+        points = np.ascontiguousarray(points.T)
+        lo, hi = np.minimum(points.min(axis=1), position), np.maximum(points.max(axis=1), position)
     if not (np.isfinite(lo).all() and np.isfinite(center).all()):
         return list(range(spheres.count))
     margin = 1e-4 * (np.abs(lo).max() + np.abs(np.where(np.isfinite(hi), hi, 0)).max()
