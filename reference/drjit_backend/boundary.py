@@ -17,6 +17,7 @@ boundary term of the loss's gradient; its value is 0.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, replace
 
@@ -45,8 +46,9 @@ SIDE = 1e-6
 class Curve:
     """One discontinuity curve's quadrature: ``kind`` (a key of :data:`FUNCTIONS`), the spheres and light it
     belongs to, the band's axis and value (stripes); ``points_at(phi)``, its camera-space points at the angles
-    ``phi``; the nodes' angles ``phi`` (a step of ``step`` apart), their ray slopes ``s`` (``(K, 2)``), and the
-    chords of their arcs, from ``start`` to ``end`` (``(K, 2)`` each)."""
+    ``phi``; the nodes' angles ``phi`` (a step of ``step`` apart), their ray slopes ``s`` (``(K, 2)``), the
+    chords of their arcs, from ``start`` to ``end`` (``(K, 2)`` each), and the chords' pieces in the pixels'
+    boxes, ``pieces`` (:func:`reference.equations.edges.pixel_pieces` of ``start`` and ``end``)."""
 
     kind: str
     spheres: tuple
@@ -58,6 +60,7 @@ class Curve:
     s: np.ndarray
     start: np.ndarray
     end: np.ndarray
+    pieces: tuple
 
 
 # --- the curves' functions F(s; theta), > 0 on the side named ----------------------------------------
@@ -139,7 +142,8 @@ def _nodes(points_at, camera, kind, spheres, light=None, band_value=None, on=())
     s, ends_s = edges.project(points_at(nodes)), edges.project(points_at(ends))
     start, end = ends_s[:-1], ends_s[1:]
     keep = np.all(np.isfinite(s), axis=1) & np.all(np.isfinite(start), axis=1) & np.all(np.isfinite(end), axis=1)
-    keep &= edges.pixel_pieces(start, end, camera)[2].sum(axis=1) > 0
+    pieces = edges.pixel_pieces(start, end, camera)
+    keep &= pieces[2].sum(axis=1) > 0
     for centre, r in on:
         with np.errstate(all="ignore"):
             near = hit.hit_report(s[:, 0], s[:, 1], *centre, r)
@@ -147,7 +151,7 @@ def _nodes(points_at, camera, kind, spheres, light=None, band_value=None, on=())
     if not keep.any():
         return None
     return Curve(kind, tuple(spheres), light, band_value, points_at, nodes[keep], 2 * math.pi / count, s[keep],
-                 start[keep], end[keep])
+                 start[keep], end[keep], tuple(piece[keep] for piece in pieces))
 
 
 def curves(moved, spheres: set, lights: set) -> list[Curve]:
@@ -433,7 +437,7 @@ def boundary_loss(moved, values, fixed, image_grad: np.ndarray, T64, spheres: se
         jump[np.abs(jump).max(axis=1) <= 1e-9 * max(np.abs(jump).max(), 1e-300)] = 0  # a hidden stretch
         pairs.append((junction_pairs(curve, jump), normal, jump))
     for curve, (ok, norm, _), (q, _, jump), phi in zip(found, states, pairs, junctions(shading, found, pairs, side)):
-        i, j, fraction = edges.pixel_pieces(curve.start, curve.end, camera)
+        i, j, fraction = curve.pieces
         weight = np.linalg.norm(curve.end - curve.start, axis=1)
         seen = np.einsum("kpc,kp->kc", padded[i, j], fraction)  # the loss's weight of the node's arc
         coefficient = np.einsum("kc,kc->k", seen, jump) * weight / (norm * area)
@@ -502,7 +506,7 @@ def silhouette_correction(moved, values, image_grad, T64, spheres: set, samples:
     derivative = (shading if shading is not None and shading.scene.render.numerics == "report"
                   else Shading(moved, "report"))
     total = T64.Float(0)
-    nodes, gauss_weights = np.polynomial.legendre.leggauss(GAUSS)
+    nodes, gauss_weights = _gauss_legendre(GAUSS)
     for k in sorted(spheres):
         (A, B, C), r = moved.spheres[k].center, moved.spheres[k].radius
         D = A * A + B * B + C * C - r * r
@@ -520,48 +524,42 @@ def silhouette_correction(moved, values, image_grad, T64, spheres: set, samples:
         half = np.sqrt(disc[lines]) / alpha
         x0, x1 = middle - half, middle + half
         reach = NEAR * width
-        windows = [(x0, np.minimum(x0 + reach, middle)), (np.maximum(x1 - reach, middle), x1)]
-        points, weights, pixels = [], [], []
         edge = camera.field_of_view / (2 * camera.focal_length)
-        for lo, hi in windows:
-            for offset in range(int(NEAR) + 2):
-                # the piece of [lo, hi] in the offset-th pixel from the one holding lo
-                first = np.floor((lo + edge) / width) + offset
-                a = np.maximum(lo, first * width - edge)
-                c = np.minimum(hi, (first + 1) * width - edge)
-                row = first.astype(np.int64)
-                keep = (c > a) & (row >= 0) & (row < n)
-                if not keep.any():
-                    continue
-                a, c, row, yy, mid, hh = a[keep], c[keep], row[keep], y[keep], middle[keep], half[keep]
-                col = (lines[keep] // samples).astype(np.int64)
-                ta = np.arccos(np.clip((mid - a) / hh, -1, 1))
-                tc = np.arccos(np.clip((mid - c) / hh, -1, 1))
-                # the exact integral: (1/S) (1/width) int_a^c C/sqrt(Q) dx
-                tt = (ta + tc)[:, None] / 2 + (tc - ta)[:, None] / 2 * nodes
-                ww = (tc - ta)[:, None] / 2 * gauss_weights / math.sqrt(alpha) / (samples * width)
-                xx = mid[:, None] - hh[:, None] * np.cos(tt)
-                points.append(np.stack([xx.ravel(), np.repeat(yy, GAUSS)], axis=1))
-                weights.append(ww.ravel())
-                pixels.append((np.repeat(row, GAUSS), np.repeat(col, GAUSS)))
-                # minus the lattice's sum: (1/S^2) sum over the lattice's points in [a, c) of C/sqrt(Q)
-                k_lo = np.ceil((a + edge) / width * samples - 0.5).astype(np.int64)
-                k_hi = np.ceil((c + edge) / width * samples - 0.5).astype(np.int64)
-                count = k_hi - k_lo
-                if count.sum() == 0:
-                    continue
-                which = np.repeat(np.arange(len(a)), count)
-                index = k_lo[which] + (np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count))
-                sx = xs[np.clip(index, 0, len(xs) - 1)]
-                q = (A * sx + B * yy[which] + C) ** 2 - (sx * sx + yy[which] ** 2 + 1) * D
-                points.append(np.stack([sx, yy[which]], axis=1))
-                weights.append(np.where(q > 0, -1 / (samples**2 * np.sqrt(np.where(q > 0, q, 1))), 0.0))
-                pixels.append((row[which], col[which]))
-        if not points:
+        # both windows of every line, and the pixels each may reach: the piece of [lo, hi] in the offset-th
+        # pixel from the one holding lo, one entry per (window, offset)
+        lo = np.concatenate([x0, np.maximum(x1 - reach, middle)])
+        hi = np.concatenate([np.minimum(x0 + reach, middle), x1])
+        offset = np.arange(int(NEAR) + 2)
+        first = (np.floor((lo + edge) / width)[:, None] + offset).ravel()
+        window = np.repeat(np.arange(len(lo)), len(offset))
+        line = window % len(lines)
+        a = np.maximum(lo[window], first * width - edge)
+        c = np.minimum(hi[window], (first + 1) * width - edge)
+        row = first.astype(np.int64)
+        keep = (c > a) & (row >= 0) & (row < n)
+        if not keep.any():
             continue
-        s = np.concatenate(points)
-        weight = np.concatenate(weights)
-        i, j = (np.concatenate(a) for a in zip(*pixels))
+        a, c, row, line = a[keep], c[keep], row[keep], line[keep]
+        yy, mid, hh = y[line], middle[line], half[line]
+        col = (lines[line] // samples).astype(np.int64)
+        ta = np.arccos(np.clip((mid - a) / hh, -1, 1))
+        tc = np.arccos(np.clip((mid - c) / hh, -1, 1))
+        # the exact integral: (1/S) (1/width) int_a^c C/sqrt(Q) dx
+        tt = (ta + tc)[:, None] / 2 + (tc - ta)[:, None] / 2 * nodes
+        ww = (tc - ta)[:, None] / 2 * gauss_weights / math.sqrt(alpha) / (samples * width)
+        xx = mid[:, None] - hh[:, None] * np.cos(tt)
+        # minus the lattice's sum: (1/S^2) sum over the lattice's points in [a, c) of C/sqrt(Q)
+        k_lo = np.ceil((a + edge) / width * samples - 0.5).astype(np.int64)
+        k_hi = np.ceil((c + edge) / width * samples - 0.5).astype(np.int64)
+        count = k_hi - k_lo
+        which = np.repeat(np.arange(len(a)), count)
+        index = k_lo[which] + (np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count))
+        sx = xs[np.clip(index, 0, len(xs) - 1)]
+        q = (A * sx + B * yy[which] + C) ** 2 - (sx * sx + yy[which] ** 2 + 1) * D
+        s = np.concatenate([np.stack([xx.ravel(), np.repeat(yy, GAUSS)], axis=1), np.stack([sx, yy[which]], axis=1)])
+        weight = np.concatenate([ww.ravel(), np.where(q > 0, -1 / (samples**2 * np.sqrt(np.where(q > 0, q, 1))), 0.0)])
+        i = np.concatenate([np.repeat(row, GAUSS), row[which]])
+        j = np.concatenate([np.repeat(col, GAUSS), col[which]])
         # each weight times C = -(dL/dz)(dQ/dtheta)/(2a): the Gauss nodes' carry 1/sqrt(Q) in dt/sqrt(alpha),
         # the lattice's explicitly
         z, ids = derivative.front(s)
@@ -583,6 +581,12 @@ def silhouette_correction(moved, values, image_grad, T64, spheres: set, samples:
         Q = edges.discriminant(*_camera_ray(sx, sy), values.center(k), values.radius(k))
         total = _settled(total + dr.sum(T64.Float(coefficient[used]) * (Q - dr.detach(Q))), settle)
     return total
+
+
+@functools.cache
+def _gauss_legendre(count: int):
+    """Gauss-Legendre nodes and weights on ``[-1, 1]`` (NumPy's, computed once per count)."""
+    return np.polynomial.legendre.leggauss(count)
 
 
 def _pixel(twice_point, camera):
