@@ -21,7 +21,6 @@ import math
 import numpy as np
 
 from .equations.exact_sum import dot2, scaled
-from .scene import CameraSpaceScene
 from .sphere_arrays import SphereArrays
 
 
