@@ -182,27 +182,43 @@ def test_trace_front_sees_a_sphere_just_behind_the_far_wall(mi, chosen_variant, 
     mi_scene = load_dict(to_mitsuba_dict(scene, attribution.geometry(scene)))
     hits = trace.trace_front(mi, mi_scene, np.zeros(3), np.array([[0.0, 0.0, 1.0]]))
     assert hits.index.tolist() == [1] and abs(hits.distance[0] - (1 + 3 * first)) < first / 4
-    ray, start, end = hits.steps
-    assert ray.tolist() == [0] and abs(start[0] - 1) < first / 8 and first <= end[0] - start[0] <= 1.2 * first
+    ray, sphere, start, end = hits.steps
+    assert ray.tolist() == [0] and sphere.tolist() == [0]  # the step past the far wall of sphere 0, the camera's
+    assert abs(start[0] - 1) < first / 8 and first <= end[0] - start[0] <= 1.2 * first
     monkeypatch.setattr(trace, "STEP_ROUNDOFFS", 10 * trace.STEP_ROUNDOFFS)
     assert trace.trace_front(mi, mi_scene, np.zeros(3), np.array([[0.0, 0.0, 1.0]])).index.tolist() == [-1]
 
 
 def test_a_hit_is_stepped_over_only_within_its_e_t_of_the_stretch():
-    """:meth:`Hits.stepped_over` (a tie, code 2 of :func:`validation.geometry.explain`): our hit ``0.5 E_t`` past a
-    stepped stretch is explained, one ``3 E_t`` past it is not (a slack ten times wider would explain it)."""
+    """:meth:`Hits.stepped_over` (a tie, code 2 of :func:`validation.geometry.explain`): our hit on sphere 1
+    ``0.5 E_t`` past a stretch stepped over sphere 0's far wall is explained, one ``3 E_t`` past it is not (a
+    slack ten times wider would explain it)."""
     from validation.geometry import explain
     from validation.mitsuba.trace import Hits
 
     e_t = 1e-6
     hits = Hits(np.array([-1, -1]), np.full(2, np.inf), np.zeros((2, 3)),
-                (np.array([0, 1]), np.array([1.0, 1.0]), np.array([1.0 + 1e-7, 1.0 + 1e-7])))
-    stepped = hits.stepped_over(np.array([1.0 + 1e-7 + 0.5 * e_t, 1.0 + 1e-7 + 3 * e_t]), np.full(2, e_t))
+                (np.array([0, 1]), np.array([0, 0]), np.array([1.0, 1.0]), np.array([1.0 + 1e-7, 1.0 + 1e-7])))
+    stepped = hits.stepped_over(np.array([1.0 + 1e-7 + 0.5 * e_t, 1.0 + 1e-7 + 3 * e_t]), np.full(2, e_t),
+                                np.array([1, 1]))
     assert stepped.tolist() == [True, False]
     marg = _margins(1.0, e_t)
     for seen, code in ((True, 2), (False, -1)):
         assert explain(np.array([[0]]), np.array([[-1]]), marg, np.array([False]),
                        stepped=np.array([[seen]]))[0, 0] == code
+
+
+def test_the_far_wall_stepped_over_is_no_tie_for_a_hit_on_it():
+    """The farther-root mutant's hit from inside a sphere is that sphere's far wall, the very wall Mitsuba's trace
+    steps over: a tie with the stretch would explain the bug away (it did, on 91 of its 1,000 campaign scenes).
+    Only a hit on another sphere is stepped over."""
+    from validation.mitsuba.trace import Hits
+
+    hits = Hits(np.array([-1, -1]), np.full(2, np.inf), np.zeros((2, 3)),
+                (np.array([0, 1]), np.array([0, 0]), np.array([1.0, 1.0]), np.array([1.0 + 1e-7, 1.0 + 1e-7])))
+    on_the_wall = np.array([1.0, 1.0 + 5e-8])
+    assert hits.stepped_over(on_the_wall, np.full(2, 1e-6), np.array([0, 0])).tolist() == [False, False]
+    assert hits.stepped_over(on_the_wall, np.full(2, 1e-6), np.array([1, 1])).tolist() == [True, True]
 
 
 @pytest.mark.parametrize("gap, flippable", [(0.5, True), (-0.5, True), (3.0, False), (-3.0, False)])

@@ -103,10 +103,11 @@ def explain(ours: np.ndarray, theirs: np.ndarray, marg: Margins, inside: np.ndar
     so whether it lies in front of the camera is decided within rounding.
     A tie (code 2) with a far wall, too (comparison 2): ``stepped`` (N, M)
     marks the rays where our hit lies within its ``E_t`` of a stretch
-    Mitsuba's trace stepped over past a back face
+    Mitsuba's trace stepped over past another sphere's back face
     (:meth:`validation.mitsuba.trace.Hits.stepped_over`): our sphere's front
     wall and the far wall of the sphere the ray leaves (which the report
-    culls) are at the same distance within that step and rounding.
+    culls) are at the same distance within that step and rounding. A hit on
+    that far wall itself is no tie: it is the culled root.
     """
     on_surface = marg.at_start(start)
     codes = np.where(ours == theirs, 0, -1)
@@ -236,7 +237,8 @@ def check_scene(scene: Scene, variant: str, reason: str = "", *, mitsuba_side: S
     theirs = hits.index.reshape(n, m)
     ours_index = np.where(ours.sphere >= 0, ours.sphere, 0)
     with np.errstate(invalid="ignore"):  # inf * length where we see nothing
-        stepped = hits.stepped_over((ours.z * rays.length).ravel(), at_sphere(marg.e_t, ours_index).ravel())
+        stepped = hits.stepped_over((ours.z * rays.length).ravel(), at_sphere(marg.e_t, ours_index).ravel(),
+                                    ours.sphere.ravel())
     mask_disagree = (theirs >= 0) != (ours.sphere >= 0)
     sphere_disagree = (theirs >= 0) & (ours.sphere >= 0) & (theirs != ours.sphere)
     codes = explain(ours.sphere, theirs, marg, np.zeros_like(inside), stepped=stepped.reshape(n, m))

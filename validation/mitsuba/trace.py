@@ -77,26 +77,30 @@ def sensor_rays(mi, sensor, n: int, m: int) -> tuple[np.ndarray, np.ndarray]:
 class Hits:
     """Mitsuba's nearest front-facing hits of our rays, flattened: ``index`` (-1: none),
     ``distance`` from the camera, world ``normal``; ``steps``: the stretches of the rays stepped over past
-    back faces, as ``(ray, start, end)`` arrays (one entry per step; distances from the camera)."""
+    back faces, as ``(ray, sphere, start, end)`` arrays (one entry per step: the sphere whose far wall it
+    steps past; distances from the camera)."""
 
     index: np.ndarray
     distance: np.ndarray
     normal: np.ndarray
-    steps: tuple = (np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros(0))
+    steps: tuple = (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros(0))
 
-    def stepped_over(self, distance: np.ndarray, slack: np.ndarray) -> np.ndarray:
-        """Per ray, whether ``distance`` lies within ``slack`` of a stretch it stepped over (a root there is
-        not seen: whether it lies before or behind the wall is decided within the step and rounding).
+    def stepped_over(self, distance: np.ndarray, slack: np.ndarray, sphere: np.ndarray) -> np.ndarray:
+        """Per ray, whether a hit of sphere ``sphere`` at ``distance`` lies within ``slack`` of a stretch the
+        ray stepped over past another sphere's far wall (a root there is not seen: whether it lies before or
+        behind the wall is decided within the step and rounding). The far wall itself is not such a hit: the
+        report culls a sphere the camera is inside, and a convex sphere is not met again once left.
 
         >>> hits = Hits(np.array([-1, -1]), np.full(2, np.inf), np.zeros((2, 3)),
-        ...             (np.array([0]), np.array([1.0]), np.array([1.0 + 1e-6])))
-        >>> hits.stepped_over(np.array([1.0 + 2e-6, 1.0]), np.array([2e-6, 1.0])).tolist()
+        ...             (np.array([0, 1]), np.array([1, 1]), np.array([1.0, 1.0]), np.array([1.0 + 1e-6] * 2)))
+        >>> hits.stepped_over(np.array([1.0 + 2e-6, 1.0]), np.array([2e-6, 1.0]), np.array([0, 1])).tolist()
         [True, False]
         """
-        ray, start, end = self.steps
+        ray, stepped, start, end = self.steps
         within = np.zeros(distance.shape, dtype=bool)
         with np.errstate(invalid="ignore"):
             near = (start - slack[ray] <= distance[ray]) & (distance[ray] <= end + slack[ray])
+        near &= stepped != sphere[ray]
         within[ray[near]] = True
         return within
 
@@ -153,10 +157,11 @@ def trace_front(mi, mi_scene, origin: np.ndarray, directions: np.ndarray) -> Hit
                 else:
                     last, last_t, eps, tries = si.shape.id(), t, float(step_past(origin, t, scale, u)), 0
                 along, end = restart(last_t, eps)
-                steps.append((p, last_t, end))
+                steps.append((p, ids[last], last_t, end))
                 ray = mi.Ray3f(mi.Point3f(*(origin + along * directions[p])), mi.Vector3f(*directions[p]))
-        ray_ids, start, end = (np.array([s[k] for s in steps]) for k in range(3))
-        return Hits(index, distance, normal, (ray_ids.astype(np.int64), start.astype(float), end.astype(float)))
+        ray_ids, stepped, start, end = (np.array([s[k] for s in steps]) for k in range(4))
+        return Hits(index, distance, normal, (ray_ids.astype(np.int64), stepped.astype(np.int64), start.astype(float),
+                                              end.astype(float)))
 
     import drjit as dr
 
@@ -194,8 +199,9 @@ def trace_front(mi, mi_scene, origin: np.ndarray, directions: np.ndarray) -> Hit
         if not pending.any():
             break
         along, end = restart(last_t, eps)
-        steps.append((np.nonzero(pending)[0], last_t[pending], end[pending]))
+        steps.append((np.nonzero(pending)[0], lookup[last[pending]], last_t[pending], end[pending]))
         ray = mi.Ray3f(mi.Point3f(*(origin + along[:, None] * directions).T), d)
         active = mi.Bool(pending)
-    ray_ids, start, end = ((np.concatenate([s[k] for s in steps]) if steps else np.zeros(0)) for k in range(3))
-    return Hits(index, distance, normal, (ray_ids.astype(np.int64), start, end))
+    ray_ids, stepped, start, end = ((np.concatenate([s[k] for s in steps]) if steps else np.zeros(0))
+                                    for k in range(4))
+    return Hits(index, distance, normal, (ray_ids.astype(np.int64), stepped.astype(np.int64), start, end))
