@@ -221,6 +221,41 @@ def test_the_far_wall_stepped_over_is_no_tie_for_a_hit_on_it():
     assert hits.stepped_over(on_the_wall, np.full(2, 1e-6), np.array([1, 1])).tolist() == [True, True]
 
 
+@pytest.mark.parametrize("centre, t, within, closer", [
+    (0.0, 1.0, 0.0, False), (0.0, -1.0, 0.0, True), (5.0, 4.0, 0.5, True), (5.0, 4.0, -0.5, True),
+    (5.0, 6.0, 0.0, False), (5.0, 4.0, 3.0, False)])
+def test_a_hit_is_its_spheres_closer_root_within_e_t_only(centre, t, within, closer):
+    """:meth:`Margins.closer_root`, which the far-wall tie requires: from the centre of a unit sphere the closer
+    root is -1 and the far wall at 1 is not it; for a sphere at 5 the closer root is 4, within half its ``E_t``
+    too, and the far root 6 is not, nor is a hit three ``E_t`` beyond 4 (a rule ten times wider would take it)."""
+    from reference import scene_from_dict
+    from validation.bounds import Roundoff, margins
+    from validation.rays import primary_rays
+
+    scene = scene_from_dict({"camera": {"resolution": [1, 1]}, "render": {"precision": "float64"},
+                             "spheres": [{"center": [0.0, 0.0, centre], "radius": 1.0}]}, "<test>")
+    rays = primary_rays(scene)
+    marg = margins(scene, rays, Roundoff.of("scalar_rgb", "float64"))
+    e_t = marg.e_t[0, 0, 0]
+    assert 0 < e_t < 1e-3
+    assert marg.closer_root(np.array([[0]]), np.array([[t + within * e_t]])).tolist() == [[closer]]
+    assert marg.closer_root(np.array([[-1]]), np.array([[t]])).tolist() == [[False]]
+
+
+@pytest.mark.validation
+def test_the_farther_root_mutant_fails_geometry_on_a_doubled_sphere_around_the_camera(mi, chosen_variant):
+    """Campaign scene 144: the camera at the centre of two equal spheres. The mutant shows sphere 0's far wall,
+    where Mitsuba's trace steps past sphere 2's (the same wall): a hit on another sphere than the one stepped
+    over, but not its closer root, so no tie. The rule without the closer root passed it."""
+    from validation.campaign.generator import generate
+    from validation.campaign.worker import Settings, run_check
+
+    data, _ = generate(1, 144)
+    outcome = run_check("geometry", data, "campaign seed 1 scene 144",
+                        Settings(seed=1, variant=chosen_variant[0], mutant="farther_root", shrink=False))
+    assert outcome.verdict == "fail" and "unexplained hit disagreements" in outcome.message, outcome.message
+
+
 @pytest.mark.parametrize("gap, flippable", [(0.5, True), (-0.5, True), (3.0, False), (-3.0, False)])
 def test_a_segment_starting_on_a_blockers_surface_is_flippable_within_the_tolerance_only(gap, flippable):
     """Scene 1442 (``shading-1442-start``): a point ``gap`` tolerances from a blocker's surface, its segment

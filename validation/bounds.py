@@ -91,6 +91,14 @@ class Margins:
         return (np.any((np.abs(self.disc) <= self.e_disc) & front, axis=0) | np.any(tie, axis=0)
                 | np.any(self.at_start(start), axis=0))
 
+    def closer_root(self, visible: np.ndarray, t_visible: np.ndarray) -> np.ndarray:
+        """Per pixel, whether the visible hit (sphere ``visible``, -1: none, at distance ``t_visible``) is that
+        sphere's closer root ``t`` within its ``E_t``: the report's hit is ("we choose the z closer to the
+        camera"); a far wall, the root the report culls where the camera is inside, is not."""
+        index = np.where(visible >= 0, visible, 0)
+        with np.errstate(invalid="ignore"):
+            return (visible >= 0) & (np.abs(t_visible - at_sphere(self.t, index)) <= at_sphere(self.e_t, index))
+
     def at_start(self, start=0.0) -> np.ndarray:
         """Per sphere and pixel (spheres, N, M), whether a root lies within ``E_t`` of the ray's start.
 

@@ -107,7 +107,10 @@ def explain(ours: np.ndarray, theirs: np.ndarray, marg: Margins, inside: np.ndar
     (:meth:`validation.mitsuba.trace.Hits.stepped_over`): our sphere's front
     wall and the far wall of the sphere the ray leaves (which the report
     culls) are at the same distance within that step and rounding. A hit on
-    that far wall itself is no tie: it is the culled root.
+    that far wall itself is no tie: it is the culled root, so the caller
+    marks only hits on another sphere that are their sphere's closer root
+    (:meth:`validation.bounds.Margins.closer_root`; the far wall of a sphere
+    that coincides with the one left would otherwise pass).
     """
     on_surface = marg.at_start(start)
     codes = np.where(ours == theirs, 0, -1)
@@ -241,7 +244,8 @@ def check_scene(scene: Scene, variant: str, reason: str = "", *, mitsuba_side: S
                                     ours.sphere.ravel())
     mask_disagree = (theirs >= 0) != (ours.sphere >= 0)
     sphere_disagree = (theirs >= 0) & (ours.sphere >= 0) & (theirs != ours.sphere)
-    codes = explain(ours.sphere, theirs, marg, np.zeros_like(inside), stepped=stepped.reshape(n, m))
+    codes = explain(ours.sphere, theirs, marg, np.zeros_like(inside),
+                    stepped=stepped.reshape(n, m) & marg.closer_root(ours.sphere, ours.z * rays.length))
     same = (theirs >= 0) & (theirs == ours.sphere)
     z_theirs = hits.distance.reshape(n, m) / rays.length
     rel_z = np.zeros((n, m))

@@ -506,7 +506,9 @@ def explain(scene: Scene, variant: str, error: np.ndarray, bound: np.ndarray,
        camera ray starts, on its near clip (a camera on a surface:
        :meth:`validation.bounds.Margins.ambiguous`), or our hit within its
        ``E_t`` of a stretch Mitsuba's trace of our rays stepped over past
-       another sphere's back face (:meth:`validation.mitsuba.trace.Hits.stepped_over`; the
+       another sphere's back face, where it is its sphere's closer root
+       (:meth:`validation.mitsuba.trace.Hits.stepped_over`,
+       :meth:`validation.bounds.Margins.closer_root`; the
        ``all_lights`` integrator steps by the same rule on Mitsuba's camera
        rays);
     2. **shadow_boundary**: on our visible sphere, for some lights the
@@ -545,8 +547,8 @@ def explain(scene: Scene, variant: str, error: np.ndarray, bound: np.ndarray,
     ambiguous = marg.ambiguous(ours.sphere, t_visible, start)
     if discrepancy.hits is not None:  # our hit within its E_t of a stretch Mitsuba stepped over past a back face
         e_visible = np.where(hit, at_sphere(marg.e_t, index), 0.0)
-        ambiguous |= hit & discrepancy.hits.stepped_over(t_visible.ravel(), e_visible.ravel(),
-                                                         ours.sphere.ravel()).reshape(hit.shape)
+        ambiguous |= marg.closer_root(ours.sphere, t_visible) & discrepancy.hits.stepped_over(
+            t_visible.ravel(), e_visible.ravel(), ours.sphere.ravel()).reshape(hit.shape)
     codes[beyond & ambiguous] = 1
 
     todo = beyond & ~ambiguous & hit
