@@ -256,6 +256,21 @@ def test_the_farther_root_mutant_fails_geometry_on_a_doubled_sphere_around_the_c
     assert outcome.verdict == "fail" and "unexplained hit disagreements" in outcome.message, outcome.message
 
 
+@pytest.mark.validation
+def test_the_farther_root_mutant_fails_shading_on_coincident_spheres(mi, chosen_variant):
+    """Campaign scene 3: two equal spheres in one place, the camera outside. The mutant shows sphere 0's far
+    wall, which lies on the other sphere's surface, where every shadow segment may flip: the shadow rule took
+    its errors for flips until the shading check asked that a pixel it explains show its sphere's closer root."""
+    from validation.campaign.generator import generate
+    from validation.campaign.worker import Settings, run_check
+
+    data, features = generate(1, 3)
+    assert "coincident_spheres" in features
+    outcome = run_check("shading", data, "campaign seed 1 scene 3",
+                        Settings(seed=1, variant=chosen_variant[0], mutant="farther_root", shrink=False))
+    assert outcome.verdict == "fail" and "unexplained" in outcome.message, outcome.message
+
+
 @pytest.mark.parametrize("gap, flippable", [(0.5, True), (-0.5, True), (3.0, False), (-3.0, False)])
 def test_a_segment_starting_on_a_blockers_surface_is_flippable_within_the_tolerance_only(gap, flippable):
     """Scene 1442 (``shading-1442-start``): a point ``gap`` tolerances from a blocker's surface, its segment

@@ -528,7 +528,12 @@ def explain(scene: Scene, variant: str, error: np.ndarray, bound: np.ndarray,
        the most the channel's albedo multiplies (ambient plus every light's
        ``lambert + specular``, scaled).
 
-    Any other pixel beyond the bound is unexplained (-1). ``offset = False``
+    Rules 2 to 4 take Mitsuba's visible point to be ours, so they explain
+    only a pixel whose hit is its sphere's closer root within ``E_t``
+    (:meth:`validation.bounds.Margins.closer_root`; the report's always is):
+    a far wall of a sphere that coincides with another lies on that sphere's
+    surface, where every shadow segment may flip. Any other pixel beyond the
+    bound is unexplained (-1). ``offset = False``
     leaves Mitsuba's shadow-ray origin offset out of the bound (a control).
     """
     beyond = np.any(error > bound, axis=-1)
@@ -545,13 +550,14 @@ def explain(scene: Scene, variant: str, error: np.ndarray, bound: np.ndarray,
     t_visible = np.where(hit, ours.z * rays.length, np.inf)
     start = NEAR_CLIP * scene_extent(scene) * rays.length  # Mitsuba's camera rays start on its near clip
     ambiguous = marg.ambiguous(ours.sphere, t_visible, start)
+    closer = marg.closer_root(ours.sphere, t_visible)
     if discrepancy.hits is not None:  # our hit within its E_t of a stretch Mitsuba stepped over past a back face
         e_visible = np.where(hit, at_sphere(marg.e_t, index), 0.0)
-        ambiguous |= marg.closer_root(ours.sphere, t_visible) & discrepancy.hits.stepped_over(
-            t_visible.ravel(), e_visible.ravel(), ours.sphere.ravel()).reshape(hit.shape)
+        ambiguous |= closer & discrepancy.hits.stepped_over(t_visible.ravel(), e_visible.ravel(),
+                                                            ours.sphere.ravel()).reshape(hit.shape)
     codes[beyond & ambiguous] = 1
 
-    todo = beyond & ~ambiguous & hit
+    todo = beyond & ~ambiguous & closer
     if not todo.any():
         return Explanation(codes, shadow_pixels)
     rows, cols = np.nonzero(todo)
