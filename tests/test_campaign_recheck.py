@@ -43,7 +43,7 @@ def _rows(db):
 def test_recheck_replaces_one_checks_rows_under_each_mutant_and_is_idempotent(tmp_path):
     db = _campaign(tmp_path)
     fresh = _rows(db)
-    db.execute("UPDATE results SET verdict = 'fail', message = 'a stale bound', ratio = 7.0 "
+    db.execute("UPDATE results SET verdict = 'fail', message = 'a stale bound', ratio = 7.0, seconds = 99.0 "
                "WHERE check_name = 'universe'")
     stale = tmp_path / "failures" / "universe-1.toml"
     stale.parent.mkdir()
@@ -51,6 +51,8 @@ def test_recheck_replaces_one_checks_rows_under_each_mutant_and_is_idempotent(tm
     first = recheck("universe", 3, 1, tmp_path, local=True)
     assert (first.rows, first.changed) == (6, 6)
     assert _rows(db) == fresh  # every universe row back to what the campaign computed, the others untouched
+    seconds = db.execute("SELECT DISTINCT seconds FROM results WHERE check_name = 'universe'").fetchall()
+    assert seconds == [(99.0,)]  # each row keeps the campaign's time: a recheck is not a run
     assert not stale.exists()  # it passes now: its failure file is gone
     verdicts = {(m, i): v for m, i, c, v, *_ in _rows(db) if c == "universe"}
     expected = run_check("universe", generate(1, 2)[0], "s", Settings(seed=1, variant="", mutant=MUTANT))

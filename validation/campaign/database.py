@@ -155,10 +155,15 @@ def _result(mutant: str, seed: int, index: int, row) -> tuple:
 
 
 def replace_results(connection: sqlite3.Connection, mutant: str, seed: int, rows) -> None:
-    """Rechecked ``(index, CheckRow)`` pairs in place of their ``results`` rows, in one transaction."""
+    """Rechecked ``(index, CheckRow)`` pairs in place of their ``results`` rows' verdicts, messages, errors,
+    bounds and ratios, in one transaction. A stored row keeps its ``seconds``: a recheck is not a run, and
+    the time a check takes in a campaign (a fresh scene compiles its kernels) is the campaign's."""
     with _transaction(connection):
-        connection.executemany("INSERT OR REPLACE INTO results VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-                               [_result(mutant, seed, index, row) for index, row in rows])
+        connection.executemany(
+            "INSERT INTO results VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?) "
+            "ON CONFLICT (mutant, seed, idx, check_name) DO UPDATE SET verdict = excluded.verdict, "
+            "message = excluded.message, error = excluded.error, bound = excluded.bound, ratio = excluded.ratio",
+            [_result(mutant, seed, index, row) for index, row in rows])
 
 
 def write_crash(connection: sqlite3.Connection, mutant: str, seed: int, index: int, scene_toml: str,
