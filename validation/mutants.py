@@ -146,7 +146,7 @@ MUTANTS = (
                   "discriminant is exactly 0, and a tangent ray's verdict lies within the rounding bound of either "
                   "answer, so no check against another renderer can decide it (no pixel centre of these scenes is "
                   "one); it also computes the stable hit in the report form, which the campaign's universe check "
-                  "rejects on 3 of its first 1,000 scenes, all stable ones, by that form's rounding"),
+                  "rejects on a few stable scenes, by that form's rounding (the campaign's mutant table counts them)"),
     Mutant("exponent_plus_one", "the specular exponent k + 1",
            ((SHADING, "specular_report", _exponent_plus_one), (SHADING, "specular_stable", _exponent_plus_one))),
     Mutant("lambert_unclamped", "the Lambert term not clamped at 0", ((SHADING, "lambertian", _lambert_unclamped),)),
@@ -162,9 +162,9 @@ MUTANTS = (
            (("reference.equations.shadow", "may_shadow", _own_sphere_shadows),),
            unseen="changes no pixel of these scenes: a light counts only where n.l > 0, and there the segment "
                   "leaves the point's own sphere, which segment_blocked counts as a blocker only if the point is "
-                  "inside it by more than a rounding; not equivalent: the campaign's shading check rejects it on 8 "
-                  "of its first 1,000 scenes, at points of spheres small against their distance (0.1-1.5 % here), "
-                  "lit at n.l of 0.07 to 0.99"),
+                  "inside it by more than a rounding; not equivalent: the campaign's shading check rejects it on a "
+                  "few scenes, at points of spheres small against their distance (the campaign's mutant table "
+                  "counts them)"),
     *(Mutant(f"lambert_{colour}_x1.001", f"the {colour} Lambert weight alone 0.1 % high (a per-channel control)",
              scene=_channel_lambert(c)) for c, colour in enumerate(("red", "green", "blue"))),
 )
