@@ -99,6 +99,17 @@ class Margins:
         with np.errstate(invalid="ignore"):
             return (visible >= 0) & (np.abs(t_visible - at_sphere(self.t, index)) <= at_sphere(self.e_t, index))
 
+    def far_wall_tie(self, hits, visible: np.ndarray, t_visible: np.ndarray) -> np.ndarray:
+        """Per pixel (N, M), whether the visible hit ties with a far wall Mitsuba's trace stepped over: it is
+        its sphere's closer root (:meth:`closer_root`) and lies within its ``E_t`` of a stretch of the ray
+        that ``hits`` (:class:`validation.mitsuba.trace.Hits`, flattened) stepped over past another sphere's
+        back face (:meth:`~validation.mitsuba.trace.Hits.stepped_over`)."""
+        index = np.where(visible >= 0, visible, 0)
+        slack = np.where(visible >= 0, at_sphere(self.e_t, index), 0.0)
+        with np.errstate(invalid="ignore"):  # inf * length where nothing is seen
+            stepped = hits.stepped_over(t_visible.ravel(), slack.ravel(), visible.ravel()).reshape(visible.shape)
+        return stepped & self.closer_root(visible, t_visible)
+
     def at_start(self, start=0.0) -> np.ndarray:
         """Per sphere and pixel (spheres, N, M), whether a root lies within ``E_t`` of the ray's start.
 

@@ -109,7 +109,7 @@ def explain(ours: np.ndarray, theirs: np.ndarray, marg: Margins, inside: np.ndar
     culls) are at the same distance within that step and rounding. A hit on
     that far wall itself is no tie: it is the culled root, so the caller
     marks only hits on another sphere that are their sphere's closer root
-    (:meth:`validation.bounds.Margins.closer_root`; the far wall of a sphere
+    (:meth:`validation.bounds.Margins.far_wall_tie`; the far wall of a sphere
     that coincides with the one left would otherwise pass).
     """
     on_surface = marg.at_start(start)
@@ -238,14 +238,10 @@ def check_scene(scene: Scene, variant: str, reason: str = "", *, mitsuba_side: S
     # 2. geometry: our rays through Mitsuba's ray_intersect
     hits, timing = timed(variant, trace_front, mi, mi_scene, rays.origin, rays.direction.reshape(-1, 3))
     theirs = hits.index.reshape(n, m)
-    ours_index = np.where(ours.sphere >= 0, ours.sphere, 0)
-    with np.errstate(invalid="ignore"):  # inf * length where we see nothing
-        stepped = hits.stepped_over((ours.z * rays.length).ravel(), at_sphere(marg.e_t, ours_index).ravel(),
-                                    ours.sphere.ravel())
     mask_disagree = (theirs >= 0) != (ours.sphere >= 0)
     sphere_disagree = (theirs >= 0) & (ours.sphere >= 0) & (theirs != ours.sphere)
     codes = explain(ours.sphere, theirs, marg, np.zeros_like(inside),
-                    stepped=stepped.reshape(n, m) & marg.closer_root(ours.sphere, ours.z * rays.length))
+                    stepped=marg.far_wall_tie(hits, ours.sphere, ours.z * rays.length))
     same = (theirs >= 0) & (theirs == ours.sphere)
     z_theirs = hits.distance.reshape(n, m) / rays.length
     rel_z = np.zeros((n, m))

@@ -507,8 +507,7 @@ def explain(scene: Scene, variant: str, error: np.ndarray, bound: np.ndarray,
        :meth:`validation.bounds.Margins.ambiguous`), or our hit within its
        ``E_t`` of a stretch Mitsuba's trace of our rays stepped over past
        another sphere's back face, where it is its sphere's closer root
-       (:meth:`validation.mitsuba.trace.Hits.stepped_over`,
-       :meth:`validation.bounds.Margins.closer_root`; the
+       (:meth:`validation.bounds.Margins.far_wall_tie`; the
        ``all_lights`` integrator steps by the same rule on Mitsuba's camera
        rays);
     2. **shadow_boundary**: on our visible sphere, for some lights the
@@ -550,14 +549,11 @@ def explain(scene: Scene, variant: str, error: np.ndarray, bound: np.ndarray,
     t_visible = np.where(hit, ours.z * rays.length, np.inf)
     start = NEAR_CLIP * scene_extent(scene) * rays.length  # Mitsuba's camera rays start on its near clip
     ambiguous = marg.ambiguous(ours.sphere, t_visible, start)
-    closer = marg.closer_root(ours.sphere, t_visible)
     if discrepancy.hits is not None:  # our hit within its E_t of a stretch Mitsuba stepped over past a back face
-        e_visible = np.where(hit, at_sphere(marg.e_t, index), 0.0)
-        ambiguous |= closer & discrepancy.hits.stepped_over(t_visible.ravel(), e_visible.ravel(),
-                                                            ours.sphere.ravel()).reshape(hit.shape)
+        ambiguous |= marg.far_wall_tie(discrepancy.hits, ours.sphere, t_visible)
     codes[beyond & ambiguous] = 1
 
-    todo = beyond & ~ambiguous & closer
+    todo = beyond & ~ambiguous & marg.closer_root(ours.sphere, t_visible)
     if not todo.any():
         return Explanation(codes, shadow_pixels)
     rows, cols = np.nonzero(todo)
