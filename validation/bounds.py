@@ -93,8 +93,9 @@ class Margins:
 
     def closer_root(self, visible: np.ndarray, t_visible: np.ndarray) -> np.ndarray:
         """Per pixel, whether the visible hit (sphere ``visible``, -1: none, at distance ``t_visible``) is that
-        sphere's closer root ``t`` within its ``E_t``: the report's hit is ("we choose the z closer to the
-        camera"); a far wall, the root the report culls where the camera is inside, is not."""
+        sphere's closer root ``t`` within its ``E_t``: the report's hit is ("only taking the closer root");
+        a far wall, the root the report culls where the camera is inside ("If the z we get from this is
+        negative, we're either inside the sphere or behind it"), is not."""
         index = np.where(visible >= 0, visible, 0)
         with np.errstate(invalid="ignore"):
             return (visible >= 0) & (np.abs(t_visible - at_sphere(self.t, index)) <= at_sphere(self.e_t, index))
