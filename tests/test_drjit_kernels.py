@@ -212,3 +212,29 @@ def test_a_render_with_many_samples_runs_its_kernel_once(samples):
     assert len(wide) == 1, [k["size"] for k in history if k["type"] == dr.KernelType.JIT]
     numpy = reference.render(replace(scene, render=replace(scene.render, backend="numpy"))).image
     assert np.abs(image - numpy).max() < 1e-12
+
+
+@pytest.mark.parametrize("unrolled_up_to", [0, 8])
+def test_a_gradients_reverse_pass_reads_the_hits_and_shadows_the_image_made(unrolled_up_to):
+    """The interior term's reverse pass reads the hit sphere and each light's shadow mask that the image's
+    kernel wrote, and runs neither the nearest-hit search nor a shadow test again (their loops' labels are
+    in the kernel's code); the gradient is the one the kernel gives recomputing them, to rounding."""
+    import re
+
+    scene = scene_with(True, **SWEEP[2])
+    scene = replace(scene, render=replace(scene.render, samples=2))  # the samples' kernels apart from the pixels'
+    fields = ["spheres[0].center", "spheres[0].radius", "lights[0].direction"]
+
+    def call():
+        return reference.gradient(scene, lambda image: dr.sum(image, axis=None).array, fields, boundary=False)[1]
+
+    labels = r"stable shadow test|shadow candidates|nearest sphere|footprint boxes"
+    with mock.patch.object(kernel, "UNROLLED_SPHERES", unrolled_up_to):
+        grads, history = recorded(call, True)
+        forward, reverse = [k for k in history if k["type"] == dr.KernelType.JIT and k["size"] == SAMPLES * 4]
+        assert re.search(labels, forward["ir"].getvalue())
+        assert not re.search(labels, reverse["ir"].getvalue())
+        with mock.patch.object(dr, "schedule", lambda *values: None):  # nothing kept: the reverse pass recomputes
+            again = call()
+    for field in fields:
+        assert np.allclose(grads[field], again[field], rtol=1e-6, atol=0), field

@@ -149,8 +149,12 @@ def _shade(scene, T, formulas, spheres: Spheres, grads, sx, sy, z, ids, differen
             lam = shading.lambertian(normal, w_light, ops=DRJIT) if spheres.use_lambert else None
             spec = (formulas.specular(w_camera, shading.reflect(normal, w_light), k_exp)
                     if spheres.use_specular else None)
-            lit = (_lit(T, p, normal, w_light, distance, hit, which, spheres, grid, base, disc_base, filtered)
-                   if scene.render.shadows else None)
+            lit = None
+            if scene.render.shadows:
+                mask = _lit(T, p, normal, w_light, distance, hit, which, spheres, grid, base, disc_base, filtered)
+                if differentiated:  # kept in memory by the kernel that makes the image (below): its reverse pass reads it
+                    dr.schedule(mask)
+                lit = dr.select(mask, T.Float(1), T.Float(0))
             summed = shading.add_light(total, rgb, lambert, specular, lam, spec, lit, ops=DRJIT)
             return tuple(formulas.saturate(c) for c in summed)
 
@@ -161,6 +165,11 @@ def _shade(scene, T, formulas, spheres: Spheres, grads, sx, sy, z, ids, differen
             for light in light_values(scene, spheres.arrays, T, dtype, grads, shadow_grids, spheres.at(0)):
                 w_light, distance = formulas.toward_light(light.direction, light.position, p)
                 total = add(total, light.rgb, w_light, distance, light.grid)
+    if differentiated:
+        # the discrete decisions (the hit sphere; above, each light's shadow mask) are written by the kernel that
+        # makes the image, and the reverse pass reads them: it would otherwise run the nearest-hit and shadow
+        # tests again (the table scene's reverse pass took 1.5 ms, and 0.85 ms reading them)
+        dr.schedule(ids)
     radiance = tuple(dr.select(hit, c, 0) for c in shading.shaded(_albedo(normal, which, spheres, pick), total))
     normal = tuple(dr.select(hit, c, 0) for c in normal)
     return radiance, z, dr.select(hit, T.UInt(ids), 0xFFFFFFFF), normal
@@ -254,7 +263,7 @@ def _light_loop(T, total, p, table: LightTable, add, toward_light):
 
 def _lit(T, p, normal, w_light, distance, hit, which, spheres: Spheres, grid: Grid, base=0, disc_base=0,
          filtered: bool = True):
-    """``shadows = true``: 1 where the light counts at ``P`` (``n.l > 0``, no other sphere on the segment), else 0.
+    """``shadows = true``: true where the light counts at ``P`` (``n.l > 0``, no other sphere on the segment).
 
     As :func:`reference.numpy_backend.shadows.lit`; each segment by :func:`_segment` (the filter in the render's
     precision, the stable test only where it cannot decide). Up to :data:`UNROLLED_SPHERES` spheres, every other
@@ -282,7 +291,7 @@ def _lit(T, p, normal, w_light, distance, hit, which, spheres: Spheres, grid: Gr
             center = [spheres.entry(c, j) for c in centre]
             active = lit & ~blocked & shadow.may_shadow(j, which)
             blocked |= active & _segment(p, w_light, distance, center, spheres.entry(radius, j), filtered, active)
-        return dr.select(lit & ~blocked, T.Float(1), T.Float(0))
+        return lit & ~blocked
     if grid.axes is None:
         cell = dr.zeros(T.UInt, dr.width(which))
     else:
@@ -315,7 +324,7 @@ def _lit(T, p, normal, w_light, distance, hit, which, spheres: Spheres, grid: Gr
 
     blocked, _ = dr.while_loop((dr.zeros(T.Bool, dr.width(which)), next_candidate(T.UInt(dr.select(lit, first, end)))),
                                lambda blocked, slot: (slot < end) & ~blocked, body, label="shadow")
-    return dr.select(lit & ~blocked, T.Float(1), T.Float(0))
+    return lit & ~blocked
 
 
 def grid_cell(T, u, v, grid: Grid):
