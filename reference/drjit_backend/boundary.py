@@ -10,10 +10,10 @@ space (:func:`curves`) is sampled at its quadrature nodes; the jump ``[L]``
 at each node is the kernel's radiance just on either side of it
 (:meth:`Shading.kernel_on`, :func:`jumps`); and the velocity ``v = (dF/dtheta)/|grad_s F|`` comes
 from Dr.Jit's derivatives of the curve's closed-form ``F`` (:data:`FUNCTIONS`).
-In four steps: :func:`boundary_points` (the curves, their normals and the
-silhouette correction's points) and :func:`shade_boundary` (their radiance,
-one launch), before the interior term's kernels; :func:`place_junctions` (NumPy's
-shading, on the host) while they run; then :func:`boundary_loss` and
+In four steps, after the interior term's kernels are launched: :func:`boundary_points` (the curves,
+their normals and the silhouette correction's points, on the host while those kernels run) and
+:func:`shade_boundary` (their radiance, one launch); :func:`place_junctions` (NumPy's
+shading, on the host); then :func:`boundary_loss` and
 :func:`silhouette_correction`, scalars whose gradient, with respect to the
 fields the :class:`~reference.drjit_backend.gradients.Parameters` carry, is
 their part of the loss's gradient; their value is 0.
@@ -489,7 +489,7 @@ def shade_boundary(found: Boundary, shading: Shading, T64) -> Boundary:
 
 def place_junctions(found: Boundary, shading: Shading) -> Boundary:
     """``found`` with the angle of each junction along its curves (:func:`junctions`, NumPy's shading): host
-    work alone, which runs beside the interior term's kernels."""
+    work alone."""
     pairs = [(q, normal, jump) for (q, jump), (_, _, normal) in zip(found.jumps, found.normals)]
     return replace(found, junctions=junctions(shading, found.curves, pairs, found.side) if pairs else [])
 

@@ -383,13 +383,6 @@ def gradient(scene: Scene, loss, fields, *, where: str | None = None, boundary: 
     params = Parameters(scene, fields, T)
     spheres, lights = params.moving()
     edged = boundary and bool(spheres or lights)
-    if edged:  # the curves, their normals and their radiance first: their kernels would otherwise wait for the interior's
-        moved = camera_rays.move_universe(scene)
-        T64 = types("float64", where)
-        values, fixed = params.camera_space(moved, T64)
-        shading = edges_term.Shading(moved)
-        found = edges_term.boundary_points(moved, fixed, T64, spheres, lights, scene.render.samples)
-        found = edges_term.shade_boundary(found, shading, T64)
     image = image_tensor(scene, T, params)
     # the loss's derivative with respect to each pixel, then the chain rule into the interior term
     pixels = T.Tensor(dr.detach(image.array), image.shape)
@@ -400,8 +393,13 @@ def gradient(scene: Scene, loss, fields, *, where: str | None = None, boundary: 
     dr.backward(dr.sum(image.array * per_pixel), flags=dr.ADFlag.Default | dr.ADFlag.AllowNoGrad)
     if edged:
         dr.schedule(per_pixel)
-        params.settle()  # launches the interior term's kernels and returns: the host places the junctions meanwhile
-        found = edges_term.place_junctions(found, shading)
+        params.settle()  # launches the interior term's kernels and returns: the host makes the curves meanwhile
+        moved = camera_rays.move_universe(scene)
+        T64 = types("float64", where)
+        values, fixed = params.camera_space(moved, T64)
+        shading = edges_term.Shading(moved)
+        found = edges_term.boundary_points(moved, fixed, T64, spheres, lights, scene.render.samples)
+        found = edges_term.place_junctions(edges_term.shade_boundary(found, shading, T64), shading)
         n, m = scene.camera.resolution
         per_pixel = np.asarray(per_pixel.numpy(), np.float64).reshape(n, m, 3)[::-1]  # render orientation
         edges_term.boundary_loss(found, values, per_pixel, T64, params.settle)
