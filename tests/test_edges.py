@@ -457,3 +457,24 @@ def test_the_issues_table_scene_at_64_pixels():
         ours = float(np.atleast_1d(grads[field])[component])
         assert spread < 0.02 * abs(fd) and abs(ours - fd) <= max(0.01 * abs(fd), spread), (field, ours, fd, spread)
         assert abs(float(np.atleast_1d(interior[field])[component]) - fd) > 0.15 * abs(fd)
+
+
+def test_the_cost_tables_stages_clock_each_step_of_a_gradient_and_put_it_back():
+    """:func:`validation.edge_gradients._stage_times` (the table's "where ours goes"): a time for each step
+    of the boundary term in every call, their sum within the call's, the steps put back afterwards, also
+    when the call fails; the sentence's rest is the call's time less the steps'."""
+    from validation.edge_gradients import STAGES, _stage_times, _stages_sentence, table_scene
+
+    scene = table_scene(16, 1)
+    steps = {name: getattr(boundary, name) for name in STAGES}
+    spent = _stage_times(lambda: reference.gradient(scene, total, ["spheres[0].radius"]), 2)
+    assert all(getattr(boundary, name) is steps[name] for name in STAGES)
+    assert set(spent) == {*STAGES, "total"} and all(len(values) == 2 for values in spent.values())
+    for k in range(2):
+        assert all(spent[name][k] > 0 for name in STAGES)
+        assert sum(spent[name][k] for name in STAGES) < spent["total"][k]
+    with pytest.raises(ZeroDivisionError):
+        _stage_times(lambda: 1 / 0, 1)
+    assert all(getattr(boundary, name) is steps[name] for name in STAGES)
+    made = {**{name: [1e-3, 3e-3] for name in STAGES}, "total": [10e-3, 20e-3]}  # rests 5 and 5 ms
+    assert _stages_sentence(made).endswith("the rest, the interior term (its tracing, and waits for its kernels), 5")

@@ -223,7 +223,7 @@ TIMED_FIELDS = ("spheres[0].center", "spheres[0].radius", "lights[0].direction")
 def _timed_calls(scene, target, repeats: int) -> dict:
     """The first call of a plain render and of a gradient (the L2 loss, :data:`TIMED_FIELDS`) in this
     process, then ``repeats`` rounds of a render, a gradient and the interior term alone, interleaved: the
-    seconds of each, per round."""
+    seconds of each, per round; then ``repeats`` gradients by step (``"stages"``, :func:`_stage_times`)."""
     import drjit as dr
 
     from reference import gradient, render
@@ -245,7 +245,45 @@ def _timed_calls(scene, target, repeats: int) -> dict:
         out["render"].append(clock(lambda: render(scene)))
         out["ours"].append(clock(lambda: gradient(scene, loss, TIMED_FIELDS)))
         out["interior"].append(clock(lambda: gradient(scene, loss, TIMED_FIELDS, boundary=False)))
+    out["stages"] = _stage_times(lambda: gradient(scene, loss, TIMED_FIELDS), repeats)
     return out
+
+
+#: The boundary term's steps (:mod:`reference.drjit_backend.boundary`), in the order a gradient calls them.
+STAGES = ("boundary_points", "shade_boundary", "place_junctions", "boundary_loss", "silhouette_correction")
+
+
+def _stage_times(call, repeats: int) -> dict:
+    """Where ``call`` (a gradient) spends its time: per call, the seconds inside each of :data:`STAGES` (a
+    step that reads a kernel's result waits in it for the kernels before it) and ``"total"``, over ``repeats``
+    calls of its own after the timed rounds (each step wrapped by a clock, five calls a gradient)."""
+    from reference.drjit_backend import boundary
+
+    spent = {name: [] for name in (*STAGES, "total")}
+
+    def clocked(name, step):
+        def timed(*args, **kwargs):
+            start = time.perf_counter()
+            try:
+                return step(*args, **kwargs)
+            finally:
+                spent[name][-1] += time.perf_counter() - start
+        return timed
+
+    steps = {name: getattr(boundary, name) for name in STAGES}
+    try:
+        for name, step in steps.items():
+            setattr(boundary, name, clocked(name, step))
+        for _ in range(repeats):
+            for values in spent.values():
+                values.append(0.0)
+            start = time.perf_counter()
+            call()
+            spent["total"][-1] = time.perf_counter() - start
+    finally:
+        for name, step in steps.items():
+            setattr(boundary, name, step)
+    return spent
 
 
 def cost(size: int = 64, spp: int = 4, repeats: int = 9, cold: bool = True) -> dict:
@@ -255,7 +293,8 @@ def cost(size: int = 64, spp: int = 4, repeats: int = 9, cold: bool = True) -> d
     each; per round the ratio of the gradient's time to the render's, their median and range. Cold: the
     first render and the first gradient of a fresh process whose Dr.Jit kernel cache is empty (``HOME`` a
     new folder: every kernel compiled), and of one whose cache is warm (a second run of the same command:
-    kernels loaded from the cache). Returns the seconds and the ratios."""
+    kernels loaded from the cache). Where a warm gradient's time goes: the host's seconds in each step of the
+    boundary term (:func:`_stage_times`, ``calls["stages"]``). Returns the seconds and the ratios."""
     import os
     import subprocess
     import sys
@@ -342,6 +381,25 @@ def _cell(value, fd):
     return text + (f" ({100 * (mean / fd - 1):+.1f} %)" if fd else "")
 
 
+#: What each of :data:`STAGES` does, for the table's sentence.
+STAGE_WORDS = {"boundary_points": "the curves, their normals and the correction's points (while the interior term's "
+                                  "kernels run)",
+               "shade_boundary": "their shading (one launch)", "place_junctions": "the junctions",
+               "boundary_loss": "the curves' coefficients and reverse passes",
+               "silhouette_correction": "the silhouette correction's"}
+
+
+def _stages_sentence(stages: dict) -> str:
+    """Where a gradient's time goes, from :func:`_stage_times`: each step's median milliseconds, the rest."""
+    median = {name: 1e3 * statistics.median(values) for name, values in stages.items()}
+    rest = statistics.median([1e3 * (total - sum(stages[name][k] for name in STAGES))
+                              for k, total in enumerate(stages["total"])])
+    steps = ", ".join(f"{STAGE_WORDS[name]} {median[name]:.2g}" for name in STAGES)
+    return (f"Where ours goes (milliseconds on the host, the median of {len(stages['total'])} more calls of "
+            f"{median['total']:.3g}): {steps}; the rest, the interior term (its tracing, and waits for its kernels), "
+            f"{rest:.2g}")
+
+
 def table(data: dict) -> str:
     """The Markdown table of :func:`measure`'s data."""
     names = [n for n in ("direct", "projective", "projective_independent") if n in data["rows"][0]]
@@ -372,7 +430,8 @@ def table(data: dict) -> str:
                           if key in c)
         timing = (f"Time per gradient of the L2 loss in the centre, radius and direction, at {data['time_spp'] ** 2} "
                   f"samples per pixel, warm (the median; Mitsuba's per field): " + "; ".join(parts)
-                  + (f". The first calls of a fresh process ({first})" if first else ""))
+                  + (f". The first calls of a fresh process ({first})" if first else "")
+                  + (f". {_stages_sentence(c['calls']['stages'])}" if "stages" in c["calls"] else ""))
     else:
         parts = [f"a plain render (drjit, {data['time_spp'] ** 2} spp) {times['render']:.3g} s",
                  f"ours {times['ours']:.3g} s ({times['ours'] / times['render']:.2g} × the render)",
