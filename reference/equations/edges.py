@@ -167,6 +167,122 @@ def band_edges(count: int) -> list[float]:
     return [2 * b / count - 1 for b in range(1, int(count))]
 
 
+def _crossing_quadratic(y, centre, r, middle, normal):
+    """:func:`line_crossings`'s quadratic in ``x`` along each line ``y``: ``(qa, qb, qc)``, and what its near-side
+    test needs, ``(k, b, e)``."""
+    y = np.asarray(y, np.float64)
+    (A, B, C), (gx, gy, gz) = np.asarray(centre, np.float64), np.asarray(normal, np.float64)
+    k = float(np.dot(normal, middle))
+    D = A * A + B * B + C * C - r * r
+    b, e = B * y + C, gy * y + gz  # d.c = A x + b, d.g = gx x + e
+    qa = np.full_like(y, k * k - 2 * k * A * gx + D * gx * gx)
+    qb = -2 * k * (A * e + b * gx) + 2 * D * gx * e
+    qc = k * k * (y * y + 1) - 2 * k * b * e + D * e * e
+    return (qa, qb, qc), (k, b, e)
+
+
+def _near(x, y, centre, normal, k, b, e):
+    """Whether the crossings ``x`` (``(L, 2)``) of the lines ``y`` lie on the sphere's near side (and ``z > 0``)."""
+    A, gx = float(centre[0]), float(normal[0])
+    with np.errstate(all="ignore"):
+        z = k / (gx * x + e[:, None])
+        vertex = (A * x + b[:, None]) / (x * x + (y * y + 1)[:, None])
+        return np.isfinite(x) & (z > 0) & (z <= vertex * (1 + 1e-12))
+
+
+def line_crossings(y, centre, r, middle, normal):
+    """Where each line of rays ``(x, y, 1)`` (one ``y`` per line) crosses a circle ``(middle, normal)`` drawn on
+    the sphere ``(centre, r)`` on its near side: the slopes ``x``, ``(L, 2)``, NaN where there is none.
+
+    The circle is the sphere cut by the plane ``P.g = k`` (``g = normal``,
+    ``k = normal.middle``: a terminator, a band's edge). A ray's point there
+    is ``P = z d``, ``d = (x, y, 1)``, ``z = k/(d.g)``; on the sphere
+    ``z^2 |d|^2 - 2 z (d.c) + |c|^2 - r^2 = 0``. Times ``(d.g)^2`` that is a
+    quadratic in ``x``: ``k^2 |d|^2 - 2 k (d.c)(d.g) + (|c|^2 - r^2)(d.g)^2 = 0``.
+    A root is on the near side where ``z`` is at most the vertex
+    ``(d.c)/|d|^2`` (the closer root of the hit's quadratic is ``(h - sqrt(Q))/a``,
+    at most ``h/a``), and ``z > 0``. A plane that holds the camera (``k = 0``)
+    is seen edge-on: the line ``d.g = 0``, where the ray meets the sphere.
+
+    The plane ``X = 0.5`` on the unit sphere at ``(0, 0, 5)``: along ``y = 0`` the near side's point is at
+    ``z = 5 - sqrt(0.75)`` (the far side's, ``5 + sqrt(0.75)``, is left out); the line ``y = 0.3`` passes
+    above the circle.
+
+    >>> x = line_crossings(np.array([0.0, 0.3]), (0.0, 0.0, 5.0), 1.0, (0.5, 0.0, 5.0), (1.0, 0.0, 0.0))
+    >>> np.round(x, 12).tolist(), round(0.5 / (5 - 0.75 ** 0.5), 12)
+    ([[0.120948977398, nan], [nan, nan]], 0.120948977398)
+    """
+    y = np.asarray(y, np.float64)
+    (qa, qb, qc), (k, b, e) = _crossing_quadratic(y, centre, r, middle, normal)
+    with np.errstate(all="ignore"):
+        if abs(k) <= 1e-14 * np.linalg.norm(centre) * np.linalg.norm(normal):
+            # the plane holds the camera: the circle is seen edge-on, a line, d.g = 0, crossed where the ray
+            # (all of it in the plane) meets the sphere
+            (A, B, C), gx = np.asarray(centre, np.float64), float(normal[0])
+            x = -e / gx
+            Q = (A * x + B * y + C) ** 2 - (x * x + y * y + 1) * (A * A + B * B + C * C - r * r)
+            return np.stack([np.where(Q >= 0, x, np.nan), np.full_like(y, np.nan)], axis=1)
+        root = np.sqrt(qb * qb - 4 * qa * qc)
+        # the two roots without cancellation (qb and the root added with qb's sign); a linear one where qa is 0
+        far = -(qb + np.copysign(root, qb)) / 2
+        x = np.stack([far / qa, qc / far], axis=1)
+        x = np.where((qa == 0)[:, None], np.stack([-qc / qb, np.full_like(y, np.nan)], axis=1), x)
+    return np.where(_near(x, y, centre, normal, k, b, e), x, np.nan)
+
+
+def line_tangencies(centre, r, middle, normal):
+    """The lines ``y`` (up to 2, NaN where none) tangent to the image of a circle ``(middle, normal)`` drawn on
+    the sphere ``(centre, r)``, at a point on its near side: where :func:`line_crossings`' two roots meet, its
+    quadratic's discriminant, itself a quadratic in ``y`` (``qa`` is constant, ``qb`` linear, ``qc`` quadratic).
+
+    The circle ``Z = 4.5`` on the unit sphere at ``(0, 0, 5)``, of radius ``sqrt(0.75)``, all on the near side:
+    its image is a circle of radius ``sqrt(0.75)/4.5``.
+
+    >>> y = line_tangencies((0.0, 0.0, 5.0), 1.0, (0.0, 0.0, 4.5), (0.0, 0.0, 1.0))
+    >>> np.round(np.sort(y), 12).tolist(), round(0.75 ** 0.5 / 4.5, 12)
+    ([-0.19245008973, 0.19245008973], 0.19245008973)
+    """
+    (qa, qb, qc), _ = _crossing_quadratic(np.array([0.0, 1.0, -1.0]), centre, r, middle, normal)
+    discriminant = qb * qb - 4 * qa * qc  # at y = 0, 1, -1: its quadratic's coefficients from three values
+    c0, c2 = discriminant[0], (discriminant[1] + discriminant[2]) / 2 - discriminant[0]
+    c1 = (discriminant[1] - discriminant[2]) / 2
+    with np.errstate(all="ignore"):
+        root = math.sqrt(c1 * c1 - 4 * c2 * c0) if c1 * c1 >= 4 * c2 * c0 else math.nan
+        y = np.array([-c1 - root, -c1 + root]) / (2 * c2)
+        (qa, qb, _), (k, b, e) = _crossing_quadratic(y, centre, r, middle, normal)
+        x = (-qb / (2 * qa))[:, None] * np.ones(2)
+    return np.where(_near(x, y, centre, normal, k, b, e)[:, 0], y, np.nan)
+
+
+def circles_meet(centre, r, first, second):
+    """The points where two circles drawn on the sphere ``(centre, r)`` meet, ``(2, 3)`` (NaN rows where they
+    do not): each circle a plane's cut, ``(middle, normal)`` (the plane ``P.normal = middle.normal``).
+
+    The planes meet along ``x0 + t u``, ``u = n1 x n2``, ``x0`` the point of
+    both nearest the origin; the sphere cuts that line where
+    ``|u|^2 t^2 + 2 u.(x0 - c) t + |x0 - c|^2 - r^2 = 0``.
+
+    >>> meet = circles_meet((0.0, 0.0, 5.0), 1.0, ((0.0, 0.0, 5.0), (1.0, 0.0, 0.0)), ((0.0, 0.0, 5.0), (0.0, 1.0, 0.0)))
+    >>> sorted(np.round(meet, 12).tolist())  # two great circles: the sphere's poles along z
+    [[0.0, 0.0, 4.0], [0.0, 0.0, 6.0]]
+    """
+    c = np.asarray(centre, np.float64)
+    (m1, n1), (m2, n2) = ((np.asarray(a, np.float64), np.asarray(b, np.float64)) for a, b in (first, second))
+    k1, k2 = n1 @ m1, n2 @ m2
+    u = np.cross(n1, n2)
+    uu, n12 = u @ u, n1 @ n2
+    if uu <= 1e-24 * (n1 @ n1) * (n2 @ n2):  # parallel planes: the circles meet nowhere, or are one
+        return np.full((2, 3), np.nan)
+    x0 = ((k1 * (n2 @ n2) - k2 * n12) * n1 + (k2 * (n1 @ n1) - k1 * n12) * n2) / uu
+    g = x0 - c
+    half_b, rest = u @ g, g @ g - r * r
+    quarter = half_b * half_b - uu * rest
+    if quarter < 0:
+        return np.full((2, 3), np.nan)
+    t = (-half_b + np.array([-1.0, 1.0]) * math.sqrt(quarter)) / uu
+    return x0 + t[:, None] * u
+
+
 def circle_points(middle, radius, normal, phi):
     """Points ``middle + radius (cos phi e1 + sin phi e2)`` of a circle across ``normal``, shape ``(K, 3)``.
 
