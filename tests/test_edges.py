@@ -357,11 +357,20 @@ def test_the_cameras_angles_turn_every_curve():
 
 @pytest.mark.slow
 def test_the_cameras_angles_every_field():
+    """The pitch and the position against central differences; the roll, a small residual of the ramp (a
+    roll turns the image about its centre), against their mean over steps of 0.25 to 4 degrees (a point 10
+    pixels out moves 0.04 to 0.7 pixels), whose values carry the lattice's noise, about 4 % from one step to
+    the next (0.1035, 0.1012, 0.0937, 0.0973, 0.0991): within twice the mean's standard error (under 2 %),
+    the smallest bias it would catch."""
     scene = turned_scene()
     loss, weights = ramp(20)
     check(scene, [("camera.pitch", 0)], steps=(0.2, 0.4), loss=loss, weights=weights)
-    check(scene, [("camera.roll", 0)], steps=(1.0, 2.0), loss=loss, weights=weights)  # a point 10 pixels out moves 0.2
     check(scene, [("camera.position", 1)], loss=loss, weights=weights)
+    _, grads = reference.gradient(scene, loss, ["camera.roll"])
+    values = [finite_difference(scene, "camera.roll", 0, (h,), weights)[0] for h in (0.25, 0.5, 1.0, 2.0, 4.0)]
+    fd, error = float(np.mean(values)), float(np.std(values, ddof=1) / np.sqrt(len(values)))
+    assert error < 0.02 * abs(fd), (values, error)  # a check that can fail
+    assert abs(grads["camera.roll"] - fd) <= max(0.01 * abs(fd), 2 * error), (grads["camera.roll"], fd, error)
 
 
 def test_the_cameras_angles_are_refused_with_stripes():
@@ -478,3 +487,38 @@ def test_the_cost_tables_stages_clock_each_step_of_a_gradient_and_put_it_back():
     assert all(getattr(boundary, name) is steps[name] for name in STAGES)
     made = {**{name: [1e-3, 3e-3] for name in STAGES}, "total": [10e-3, 20e-3]}  # rests 5 and 5 ms
     assert _stages_sentence(made).endswith("the rest, the interior term (its tracing, and waits for its kernels), 5")
+
+
+def _correction_part(scene, loss, field, monkeypatch, **settings):
+    """The silhouette correction's part of ``field``'s gradient: the gradient less the one without it, under
+    ``settings`` of :mod:`reference.drjit_backend.boundary` (restored after)."""
+    with monkeypatch.context() as patch:
+        for name, value in settings.items():
+            patch.setattr(boundary, name, value)
+        _, whole = reference.gradient(scene, loss, [field])
+        patch.setattr(boundary, "silhouette_correction", lambda *args, **kwargs: None)
+        _, without = reference.gradient(scene, loss, [field])
+    return whole[field] - without[field]
+
+
+@pytest.mark.parametrize("broken", [None, "no kinks", "no meetings in y"])
+def test_the_silhouette_correction_converges_with_its_nodes(broken, monkeypatch):
+    """The correction's integral, by its default rule (:data:`~reference.drjit_backend.boundary.GAUSS` nodes a
+    piece of a line, :data:`~reference.drjit_backend.boundary.GAUSS_Y` lines a piece of a row), is that of a
+    rule with 8 times the nodes and lines to 0.2 % (measured: 0.05 %), on the L2 loss of a scene whose
+    terminator crosses the windows: every place where its integrand jumps or bends is a cut of the pieces.
+    Left uncut, the terminator in x (8 % off) or in y where it meets the silhouette or is tangent to the
+    lines (3 % off), the rule is off by more than 1 % (negative controls)."""
+    scene, loss, _ = l2_case(24, 16)
+    if broken == "no kinks":
+        monkeypatch.setattr(boundary, "kinks", lambda moved, k: [])
+    elif broken == "no meetings in y":
+        monkeypatch.setattr(boundary.edges, "circles_meet", lambda *args: np.full((2, 3), np.nan))
+        monkeypatch.setattr(boundary.edges, "line_tangencies", lambda *args: np.full(2, np.nan))
+    default = _correction_part(scene, loss, "spheres[0].radius", monkeypatch)
+    fine = _correction_part(scene, loss, "spheres[0].radius", monkeypatch, GAUSS=8 * boundary.GAUSS,
+                            GAUSS_Y=8 * boundary.GAUSS_Y)
+    if broken is None:
+        assert abs(default - fine) <= 2e-3 * abs(fine), (default, fine)
+    else:
+        assert abs(default - fine) > 1e-2 * abs(fine), (default, fine)

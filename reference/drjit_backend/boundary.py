@@ -41,9 +41,12 @@ from .device import aligned
 from .kernel import radiance_at
 from .ops import DRJIT
 
-#: Quadrature nodes per pixel of a curve's length in the image (at least :data:`MIN_NODES` per curve).
+#: Quadrature nodes per pixel of a curve's length in the image, and at least :data:`MIN_NODES` per curve: the
+#: jump and the velocity vary with the angle around the curve, and on a sphere a few pixels wide 16 a pixel
+#: left the L2 loss's radius 0.7 % off at 24 x 24 (``tests/test_edges.py``, a sum whose pixels' parts
+#: cancel to a tenth), 1024 a curve 0.1 %.
 NODES_PER_PIXEL = 16
-MIN_NODES = 64
+MIN_NODES = 1024
 #: The jump is taken from the radiance this fraction of a pixel, and 4 times it, on either side of a node,
 #: along the curve's normal (:func:`jump`).
 SIDE = 1e-6
@@ -565,26 +568,41 @@ def _settled(total, settle):
     return dr.zeros(type(total), 1)
 
 
-#: Gauss-Legendre nodes per piece of a lattice line in :func:`silhouette_correction`.
-GAUSS = 16
+#: Gauss-Legendre nodes per piece of a line in :func:`silhouette_correction` (the pieces cut wherever the
+#: integrand jumps or bends: 2 give 64's integral to 1e-4, ``tests/test_edges.py``).
+GAUSS = 2
 #: How far from a silhouette, in pixels, :func:`silhouette_correction` corrects the lattice's sum.
 NEAR = 2.0
+#: Gauss-Legendre lines in ``y`` per piece of a row of pixels, in ``theta`` (:func:`correction_points`).
+GAUSS_Y = 8
 
 
 def correction_points(moved, spheres: set, samples: int) -> list:
     """The points of :func:`silhouette_correction` near the silhouettes of the spheres ``spheres``, per sphere
     ``(k, s, weight, i, j)``: the rays ``s`` (``(K, 2)``), each one's weight in its pixel ``(i, j)``.
 
-    Along each line of the lattice (constant ``y``) that meets sphere ``k``, within :data:`NEAR` pixels of
-    each root of ``Q`` and cut by the pixels: the Gauss-Legendre nodes in ``t`` of each piece
-    (:data:`GAUSS`, their weights those of ``(1/S) (1/width) int_a^c dx/sqrt(Q)``), and the lattice's
-    points in it, weighted ``-1/(S^2 sqrt(Q))``.
+    The lattice's points within :data:`NEAR` pixels of each root of ``Q`` along their line (constant ``y``),
+    weighted ``-1/(S^2 sqrt(Q))``: the interior term's sum there, taken away. In its place the integral over
+    the same region of each pixel: along lines of constant ``y`` in ``[y0, y1]`` (the silhouette's bottom and
+    top), the Gauss-Legendre nodes in ``t`` of each piece of the windows (:data:`GAUSS`, their weights those of
+    ``(1/width) int_a^c dx/sqrt(Q)`` times the line's share), the pieces cut at the pixels' edges and where
+    the line crosses a kink of the radiance (:func:`kinks`), another sphere's silhouette or the circle where
+    another sphere meets this one; the lines at Gauss-Legendre nodes in ``theta`` (:data:`GAUSS_Y`, each line's
+    share ``(1/width) dy``), ``y = c - h cos(theta)`` on each piece of ``[y0, y1]`` cut at the rows' edges,
+    where the silhouette crosses a column's edge, and where a kink meets the silhouette or is tangent to the
+    lines. Not the lattice's lines: a line's ``int dx/sqrt(Q)`` over its chord is ``pi/sqrt(alpha)`` however
+    short the chord, so across the lines it jumps from that to 0 at the top and bottom, and a pixel's part of
+    it goes as a square root of ``y`` where the chord's end crosses the pixel's column; the lattice's lines
+    summed it with an error of up to a line's share there.
     """
     camera = moved.camera
     n, m = camera.resolution
     xs, ys = camera_rays.ray_slopes(camera, samples, np.float64)
     width = camera.field_of_view / (n * camera.focal_length)  # a pixel, in slopes
+    edge = camera.field_of_view / (2 * camera.focal_length)
+    edge_y = m * width / 2
     nodes, gauss_weights = _gauss_legendre(GAUSS)
+    nodes_y, weights_y = _gauss_legendre(GAUSS_Y)
     out = []
     for k in sorted(spheres):
         (A, B, C), r = moved.spheres[k].center, moved.spheres[k].radius
@@ -592,18 +610,54 @@ def correction_points(moved, spheres: set, samples: int) -> list:
         alpha = D - A * A
         if D <= 0 or alpha <= 0 or C <= 0:
             continue
-        # Q(x) = (A x + b)^2 - (x^2 + y^2 + 1) D, b = B y + C: -alpha x^2 + 2 A b x + b^2 - (y^2 + 1) D
-        b = B * ys + C
-        disc = (A * b) ** 2 + alpha * (b * b - (ys * ys + 1) * D)
-        lines = np.flatnonzero(disc > 0)
-        if len(lines) == 0:
+
+        def radicand(y):  # of Q's roots along the line y: (A b)^2 + alpha (b^2 - (y^2 + 1) D), b = B y + C
+            b = B * y + C
+            return (A * b) ** 2 + alpha * (b * b - (y * y + 1) * D)
+
+        # Q(x) = (A x + b)^2 - (x^2 + y^2 + 1) D: -alpha x^2 + 2 A b x + b^2 - (y^2 + 1) D
+        lattice = np.flatnonzero(radicand(ys) > 0)
+        if len(lattice) == 0:
             continue
-        y = ys[lines]
-        middle = A * b[lines] / alpha
-        half = np.sqrt(disc[lines]) / alpha
+        # the silhouette's bottom and top, y0 < y1: the roots of the discriminant, a quadratic in y (< 0 at y^2)
+        qa, qb, qc = A * A * B * B + alpha * (B * B - D), 2 * B * C * (A * A + alpha), A * A * C * C + alpha * (C * C - D)
+        root = math.sqrt(max(qb * qb - 4 * qa * qc, 0.0))
+        y0, y1 = sorted(((-qb - root) / (2 * qa), (-qb + root) / (2 * qa)))
+        # the lines in y: [y0, y1] cut at the rows' edges, where the silhouette crosses a column's edge (Q = 0
+        # at x = that edge, a quadratic in y), and where a kink of the radiance meets the silhouette or is
+        # tangent to the lines; each piece's Gauss-Legendre nodes in theta, y = c - h cos(theta). At each cut
+        # a pixel's line integral goes as a square root of y (a chord's end, or a kink's crossing, enters or
+        # leaves the pixel's piece of the line), which theta takes away.
+        column = np.arange(n + 1) * width - edge
+        e = A * column + C  # Q(x, y) = (B y + e)^2 - (y^2 + x^2 + 1) D: (B^2 - D) y^2 + 2 B e y + e^2 - (x^2 + 1) D
+        ca, cb, cc = B * B - D, 2 * B * e, e * e - (column * column + 1) * D
+        with np.errstate(invalid="ignore"):
+            crossings = (-cb[:, None] + np.array([-1.0, 1.0]) * np.sqrt(cb * cb - 4 * ca * cc)[:, None]) / (2 * ca)
+        middle_s, _, normal_s = edges.tangency_circle((0.0, 0.0, 0.0), (A, B, C), r)
+        planes = kinks(moved, k)
+        meeting = [edges.circles_meet((A, B, C), r, plane, (middle_s, normal_s)) for plane in planes]
+        tangent = [edges.line_tangencies((A, B, C), r, *plane) for plane in planes]
+        cuts = np.concatenate([[y0, y1], np.arange(m + 1) * width - edge_y, crossings.ravel(),
+                               *(p[:, 1] / p[:, 2] for p in meeting), *tangent])
+        cuts = np.unique(cuts[(cuts >= y0) & (cuts <= y1)])
+        lo_y, hi_y = cuts[:-1], cuts[1:]
+        centre_y, half_y = (lo_y + hi_y) / 2, (hi_y - lo_y) / 2
+        theta = (nodes_y + 1) * (math.pi / 2)
+        y_lines = (centre_y[:, None] - half_y[:, None] * np.cos(theta)).ravel()
+        share_lines = (half_y[:, None] * np.sin(theta) * weights_y * (math.pi / 2) / width).ravel()
+        row_lines = np.floor((np.repeat(centre_y, GAUSS_Y) + edge_y) / width)
+        inside = (row_lines >= 0) & (row_lines < m) & (share_lines > 0)
+        # the lines: the lattice's (its points, weighted -1/(S^2 sqrt(Q))), then the Gauss-Legendre lines
+        # (their exact integrals in x, each weighted its share (1/width) dy)
+        y = np.concatenate([ys[lattice], y_lines[inside]])
+        share = np.concatenate([np.zeros(len(lattice)), share_lines[inside]])
+        row_of = np.concatenate([lattice // samples, row_lines[inside]]).astype(np.int64)
+        on_lattice = np.arange(len(y)) < len(lattice)
+        disc = np.maximum(radicand(y), 0.0)
+        middle = A * (B * y + C) / alpha
+        half = np.sqrt(disc) / alpha
         x0, x1 = middle - half, middle + half
         reach = NEAR * width
-        edge = camera.field_of_view / (2 * camera.focal_length)
         # both windows of every line, and the pixels each may reach: the piece of [lo, hi] in the offset-th
         # pixel from the one holding lo, one entry per (window, offset)
         lo = np.concatenate([x0, np.maximum(x1 - reach, middle)])
@@ -611,35 +665,101 @@ def correction_points(moved, spheres: set, samples: int) -> list:
         offset = np.arange(int(NEAR) + 2)
         first = (np.floor((lo + edge) / width)[:, None] + offset).ravel()
         window = np.repeat(np.arange(len(lo)), len(offset))
-        line = window % len(lines)
+        line = window % len(y)
         a = np.maximum(lo[window], first * width - edge)
         c = np.minimum(hi[window], (first + 1) * width - edge)
         row = first.astype(np.int64)
-        keep = (c > a) & (row >= 0) & (row < n)
+        keep = (c > a) & (row >= 0) & (row < n) & (half[line] > 0)
         if not keep.any():
             continue
         a, c, row, line = a[keep], c[keep], row[keep], line[keep]
-        yy, mid, hh = y[line], middle[line], half[line]
-        col = (lines[line] // samples).astype(np.int64)
+        yy, mid, hh, col = y[line], middle[line], half[line], row_of[line]
         ta = np.arccos(np.clip((mid - a) / hh, -1, 1))
         tc = np.arccos(np.clip((mid - c) / hh, -1, 1))
-        # the exact integral: (1/S) (1/width) int_a^c C/sqrt(Q) dx
-        tt = (ta + tc)[:, None] / 2 + (tc - ta)[:, None] / 2 * nodes
-        ww = (tc - ta)[:, None] / 2 * gauss_weights / math.sqrt(alpha) / (samples * width)
-        xx = mid[:, None] - hh[:, None] * np.cos(tt)
-        # minus the lattice's sum: (1/S^2) sum over the lattice's points in [a, c) of C/sqrt(Q)
+        # each piece cut where its line crosses a kink of the radiance (:func:`kinks`), the circle where
+        # another sphere meets this one, or another sphere's silhouette (where one hides the other), in t
+        crossing = [edges.line_crossings(y, (A, B, C), r, *plane) for plane in planes]
+        for other in _seen_near(moved, k, NEAR * width):
+            (Ao, Bo, Co), ro = moved.spheres[other].center, moved.spheres[other].radius
+            circle = edges.intersection_circle((A, B, C), r, (Ao, Bo, Co), ro)
+            if circle is not None:
+                crossing.append(edges.line_crossings(y, (A, B, C), r, circle[0], circle[2]))
+            Do = Ao * Ao + Bo * Bo + Co * Co - ro * ro
+            bo = Bo * y + Co
+            with np.errstate(invalid="ignore"):
+                root_o = np.sqrt((Ao * bo) ** 2 + (Do - Ao * Ao) * (bo * bo - (y * y + 1) * Do)) / (Do - Ao * Ao)
+            crossing.append(Ao * bo[:, None] / (Do - Ao * Ao) + np.array([-1.0, 1.0]) * root_o[:, None])
+        with np.errstate(invalid="ignore", divide="ignore"):
+            cuts = np.sort(np.arccos(np.clip((middle[:, None] - np.concatenate(crossing, axis=1)) / half[:, None],
+                                             -1, 1)), axis=1) if crossing else np.zeros((len(y), 0))
+        # a line's cuts in order (NaN, none, last), each piece's clipped to it: in order too
+        inside = cuts[line]
+        inside = np.where(np.isnan(inside), tc[:, None], np.clip(inside, ta[:, None], tc[:, None]))
+        bounds = np.concatenate([ta[:, None], inside, tc[:, None]], axis=1)
+        piece = np.repeat(np.arange(len(ta)), bounds.shape[1] - 1)
+        t_lo, t_hi = bounds[:, :-1].ravel(), bounds[:, 1:].ravel()
+        piece, t_lo, t_hi = piece[t_hi > t_lo], t_lo[t_hi > t_lo], t_hi[t_hi > t_lo]
+        # the exact integral: (line's share) (1/width) int_a^c C/sqrt(Q) dx
+        tt = (t_lo + t_hi)[:, None] / 2 + (t_hi - t_lo)[:, None] / 2 * nodes
+        ww = (t_hi - t_lo)[:, None] / 2 * gauss_weights / math.sqrt(alpha) * (share[line[piece]] / width)[:, None]
+        xx = mid[piece, None] - hh[piece, None] * np.cos(tt)
+        # minus the lattice's sum: (1/S^2) sum over the lattice's points in [a, c) of C/sqrt(Q), its lines only
         k_lo = np.ceil((a + edge) / width * samples - 0.5).astype(np.int64)
         k_hi = np.ceil((c + edge) / width * samples - 0.5).astype(np.int64)
-        count = k_hi - k_lo
+        count = np.where(on_lattice[line], k_hi - k_lo, 0)
         which = np.repeat(np.arange(len(a)), count)
         index = k_lo[which] + (np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count))
         sx = xs[np.clip(index, 0, len(xs) - 1)]
         q = (A * sx + B * yy[which] + C) ** 2 - (sx * sx + yy[which] ** 2 + 1) * D
-        s = np.concatenate([np.stack([xx.ravel(), np.repeat(yy, GAUSS)], axis=1), np.stack([sx, yy[which]], axis=1)])
+        s = np.concatenate([np.stack([xx.ravel(), np.repeat(yy[piece], GAUSS)], axis=1),
+                            np.stack([sx, yy[which]], axis=1)])
         weight = np.concatenate([ww.ravel(), np.where(q > 0, -1 / (samples**2 * np.sqrt(np.where(q > 0, q, 1))), 0.0)])
-        i = np.concatenate([np.repeat(row, GAUSS), row[which]])
-        j = np.concatenate([np.repeat(col, GAUSS), col[which]])
+        i = np.concatenate([np.repeat(row[piece], GAUSS), row[which]])
+        j = np.concatenate([np.repeat(col[piece], GAUSS), col[which]])
         out.append((k, s, weight, i, j))
+    return out
+
+
+def _seen_near(moved, k: int, margin: float) -> list:
+    """The spheres other than ``k`` whose image may reach within ``margin`` (in slopes, about an angle) of
+    sphere ``k``'s: the cones from the camera around them overlap, widened by ``margin`` (a sphere around the
+    camera's point, or behind it, always counts)."""
+    centre = np.array([sphere.center for sphere in moved.spheres], np.float64)
+    radius = np.array([sphere.radius for sphere in moved.spheres], np.float64)
+    distance = np.linalg.norm(centre, axis=1)
+    with np.errstate(all="ignore"):
+        half = np.arcsin(np.clip(radius / distance, 0, 1))
+        between = np.arccos(np.clip(centre @ centre[k] / (distance * distance[k]), -1, 1))
+    near = (between <= half + half[k] + 2 * margin) | (distance <= radius) | (distance[k] <= radius[k]) \
+        | (centre[:, 2] <= radius) | ~np.isfinite(between)
+    near[k] = False
+    return np.flatnonzero(near).tolist()
+
+
+def kinks(moved, k: int) -> list:
+    """The circles on sphere ``k`` of ``moved`` across which the radiance's derivative in ``z`` jumps, as
+    ``(middle, normal)`` (the plane ``P.normal = middle.normal``): each light's terminator where the sphere has
+    a Lambertian or a specular weight (``max(0, n.l)`` has a kink there, and with shadows on, ``lit`` cuts the
+    specular term), and each stripe band's edge (the albedo jumps). :func:`correction_points` cuts its
+    pieces there: Gauss-Legendre across a kink converges as a low power of its nodes. Left whole: a shadow
+    edge that another sphere casts across a piece, the specular's own ``max(0, v.R)``, the saturation's clip."""
+    sphere = moved.spheres[k]
+    centre, r = np.asarray(sphere.center, np.float64), float(sphere.radius)
+    out = []
+    if np.any(sphere.lambert) or np.any(sphere.specular):
+        for light in moved.lights:
+            if light.position is None:
+                circle = edges.terminator_circle(centre, r, light.direction)
+            elif np.linalg.norm(np.asarray(light.position, np.float64) - centre) > r:
+                circle = edges.tangency_circle(light.position, centre, r)
+            else:
+                continue
+            out.append((circle[0], circle[2]))
+    bands = {(tuple(channel.axis), u) for channel in sphere.albedo if isinstance(channel, Stripes)
+             for u in edges.band_edges(channel.count)}
+    for axis, u in sorted(bands):
+        circle = edges.band_circle(centre, r, axis, u)
+        out.append((circle[0], circle[2]))
     return out
 
 
@@ -654,13 +774,18 @@ def silhouette_correction(found: Boundary, values, image_grad, T64, settle=None)
     varies from one ``S`` to the next by percents. Along a line of the
     lattice (constant ``y``), ``Q`` is a quadratic in ``x``, ``alpha (x - x0)(x1 - x)``,
     and ``x = m - h cos t`` takes the root away: ``dx/sqrt(Q) = dt/sqrt(alpha)``.
-    Within :data:`NEAR` pixels of each root the part's exact integral
-    (Gauss-Legendre in ``t``, :data:`GAUSS` nodes per pixel's piece) replaces
-    the lattice's sum of it, per pixel (:func:`correction_points`; ``dL/dz``
-    there, on the sphere where it is the nearest, from :func:`shade_boundary`).
-    Across the lines (in ``y``) the lattice's own lines are kept: at the top
-    and bottom of a silhouette, where they are tangent to it, a sphere of 2 or
-    3 pixels still carries percents of sampling error in this part.
+    Within :data:`NEAR` pixels of each root the part's integral over each
+    pixel's box replaces the lattice's sum of it (:func:`correction_points`;
+    ``dL/dz`` there, on the sphere where it is the nearest, from
+    :func:`shade_boundary`): along lines of constant ``y``, Gauss-Legendre in
+    ``t`` (:data:`GAUSS` nodes a piece), the pieces cut at the pixels' edges
+    and wherever ``C`` jumps or bends (:func:`kinks`, the other spheres'
+    silhouettes and the circles where they meet this one); across them,
+    Gauss-Legendre lines in ``y`` (:data:`GAUSS_Y` a piece of a row, each row
+    cut where a silhouette or a kink's trace crosses a pixel's column or starts
+    on a line). The lattice's own lines, tangent to the silhouette at its top and
+    bottom, summed this part with an error of up to a line's share there.
+    Left uncut: a shadow edge that another sphere casts across a window.
     """
     padded = _padded(image_grad)
     total = T64.Float(0)
