@@ -522,3 +522,25 @@ def test_the_silhouette_correction_converges_with_its_nodes(broken, monkeypatch)
         assert abs(default - fine) <= 2e-3 * abs(fine), (default, fine)
     else:
         assert abs(default - fine) > 1e-2 * abs(fine), (default, fine)
+
+
+@pytest.mark.slow
+def test_the_gradient_converges_to_the_pixel_integrals_as_the_samples_grow():
+    """The interior term is a sum over the render's ``S x S`` points, and its integrand jumps across the
+    curves (the shading's derivative inside a silhouette or on a terminator's lit side, and none outside):
+    the lattice sums those jumps with an error of up to a point's share in each pixel the curve crosses,
+    which changes sign from one ``S`` to the next. On a loss whose pixels' parts cancel to a tenth (the
+    L2 scene's radius at 24 x 24, its pixel weights fixed) that was 14 % at 4^2 samples, 0.6 % at 8^2 and
+    0.7 % at 16^2; at 64^2, ours is within 0.3 % of the derivative of the pixel integrals (the edge-following
+    reference), and the plain sum of the image within 0.1 % at 16^2."""
+    from dataclasses import replace
+
+    scene, _, weights = l2_case(24, 16)
+    T = reference.drjit_backend.device.types("float64")
+    for w, samples, tolerance in ((weights, 64, 3e-3), (np.ones_like(weights), 16, 1e-3)):
+        tensor = T.Tensor(w)
+        fd, spread = edge_difference(scene, "spheres[0].radius", 0, w)
+        assert spread < 1e-4 * abs(fd)
+        _, grads = reference.gradient(replace(scene, render=replace(scene.render, samples=samples)),
+                                      lambda image: dr.sum(image * tensor, axis=None).array, ["spheres[0].radius"])
+        assert abs(grads["spheres[0].radius"] - fd) <= tolerance * abs(fd), (samples, grads["spheres[0].radius"], fd)
