@@ -360,8 +360,8 @@ def test_the_cameras_angles_every_field():
     """The pitch and the position against central differences; the roll, a small residual of the ramp (a
     roll turns the image about its centre), against their mean over steps of 0.25 to 4 degrees (a point 10
     pixels out moves 0.04 to 0.7 pixels), whose values carry the lattice's noise, about 4 % from one step to
-    the next (0.1035, 0.1012, 0.0937, 0.0973, 0.0991): within twice the mean's standard error (under 2 %),
-    the smallest bias it would catch."""
+    the next (0.1035, 0.1012, 0.0937, 0.0973, 0.0991): within twice the mean's standard error (1.7 %
+    measured, asserted under 2 %), so the smallest bias it would catch is about 3.5 %."""
     scene = turned_scene()
     loss, weights = ramp(20)
     check(scene, [("camera.pitch", 0)], steps=(0.2, 0.4), loss=loss, weights=weights)
