@@ -600,9 +600,7 @@ def correction_points(moved, spheres: set, samples: int) -> list:
     xs, ys = camera_rays.ray_slopes(camera, samples, np.float64)
     width = camera.field_of_view / (n * camera.focal_length)  # a pixel, in slopes
     edge = camera.field_of_view / (2 * camera.focal_length)
-    edge_y = m * width / 2
     nodes, gauss_weights = _gauss_legendre(GAUSS)
-    nodes_y, weights_y = _gauss_legendre(GAUSS_Y)
     out = []
     for k in sorted(spheres):
         (A, B, C), r = moved.spheres[k].center, moved.spheres[k].radius
@@ -623,29 +621,8 @@ def correction_points(moved, spheres: set, samples: int) -> list:
         qa, qb, qc = A * A * B * B + alpha * (B * B - D), 2 * B * C * (A * A + alpha), A * A * C * C + alpha * (C * C - D)
         root = math.sqrt(max(qb * qb - 4 * qa * qc, 0.0))
         y0, y1 = sorted(((-qb - root) / (2 * qa), (-qb + root) / (2 * qa)))
-        # the lines in y: [y0, y1] cut at the rows' edges, where the silhouette crosses a column's edge (Q = 0
-        # at x = that edge, a quadratic in y), and where a kink of the radiance meets the silhouette or is
-        # tangent to the lines; each piece's Gauss-Legendre nodes in theta, y = c - h cos(theta). At each cut
-        # a pixel's line integral goes as a square root of y (a chord's end, or a kink's crossing, enters or
-        # leaves the pixel's piece of the line), which theta takes away.
-        column = np.arange(n + 1) * width - edge
-        e = A * column + C  # Q(x, y) = (B y + e)^2 - (y^2 + x^2 + 1) D: (B^2 - D) y^2 + 2 B e y + e^2 - (x^2 + 1) D
-        ca, cb, cc = B * B - D, 2 * B * e, e * e - (column * column + 1) * D
-        with np.errstate(invalid="ignore"):
-            crossings = (-cb[:, None] + np.array([-1.0, 1.0]) * np.sqrt(cb * cb - 4 * ca * cc)[:, None]) / (2 * ca)
-        middle_s, _, normal_s = edges.tangency_circle((0.0, 0.0, 0.0), (A, B, C), r)
         planes = kinks(moved, k)
-        meeting = [edges.circles_meet((A, B, C), r, plane, (middle_s, normal_s)) for plane in planes]
-        tangent = [edges.line_tangencies((A, B, C), r, *plane) for plane in planes]
-        cuts = np.concatenate([[y0, y1], np.arange(m + 1) * width - edge_y, crossings.ravel(),
-                               *(p[:, 1] / p[:, 2] for p in meeting), *tangent])
-        cuts = np.unique(cuts[(cuts >= y0) & (cuts <= y1)])
-        lo_y, hi_y = cuts[:-1], cuts[1:]
-        centre_y, half_y = (lo_y + hi_y) / 2, (hi_y - lo_y) / 2
-        theta = (nodes_y + 1) * (math.pi / 2)
-        y_lines = (centre_y[:, None] - half_y[:, None] * np.cos(theta)).ravel()
-        share_lines = (half_y[:, None] * np.sin(theta) * weights_y * (math.pi / 2) / width).ravel()
-        row_lines = np.floor((np.repeat(centre_y, GAUSS_Y) + edge_y) / width)
+        y_lines, share_lines, row_lines = _lines_across(moved, k, planes, (y0, y1), width)
         inside = (row_lines >= 0) & (row_lines < m) & (share_lines > 0)
         # the lines: the lattice's (its points, weighted -1/(S^2 sqrt(Q))), then the Gauss-Legendre lines
         # (their exact integrals in x, each weighted its share (1/width) dy)
@@ -676,29 +653,15 @@ def correction_points(moved, spheres: set, samples: int) -> list:
         yy, mid, hh, col = y[line], middle[line], half[line], row_of[line]
         ta = np.arccos(np.clip((mid - a) / hh, -1, 1))
         tc = np.arccos(np.clip((mid - c) / hh, -1, 1))
-        # each piece cut where its line crosses a kink of the radiance (:func:`kinks`), the circle where
-        # another sphere meets this one, or another sphere's silhouette (where one hides the other), in t
-        crossing = [edges.line_crossings(y, (A, B, C), r, *plane) for plane in planes]
-        for other in _seen_near(moved, k, NEAR * width):
-            (Ao, Bo, Co), ro = moved.spheres[other].center, moved.spheres[other].radius
-            circle = edges.intersection_circle((A, B, C), r, (Ao, Bo, Co), ro)
-            if circle is not None:
-                crossing.append(edges.line_crossings(y, (A, B, C), r, circle[0], circle[2]))
-            Do = Ao * Ao + Bo * Bo + Co * Co - ro * ro
-            bo = Bo * y + Co
-            with np.errstate(invalid="ignore"):
-                root_o = np.sqrt((Ao * bo) ** 2 + (Do - Ao * Ao) * (bo * bo - (y * y + 1) * Do)) / (Do - Ao * Ao)
-            crossing.append(Ao * bo[:, None] / (Do - Ao * Ao) + np.array([-1.0, 1.0]) * root_o[:, None])
-        with np.errstate(invalid="ignore", divide="ignore"):
-            cuts = np.sort(np.arccos(np.clip((middle[:, None] - np.concatenate(crossing, axis=1)) / half[:, None],
-                                             -1, 1)), axis=1) if crossing else np.zeros((len(y), 0))
+        cuts = _cuts_along(moved, k, planes, y, middle, half, NEAR * width)
         # a line's cuts in order (NaN, none, last), each piece's clipped to it: in order too
         inside = cuts[line]
         inside = np.where(np.isnan(inside), tc[:, None], np.clip(inside, ta[:, None], tc[:, None]))
         bounds = np.concatenate([ta[:, None], inside, tc[:, None]], axis=1)
         piece = np.repeat(np.arange(len(ta)), bounds.shape[1] - 1)
         t_lo, t_hi = bounds[:, :-1].ravel(), bounds[:, 1:].ravel()
-        piece, t_lo, t_hi = piece[t_hi > t_lo], t_lo[t_hi > t_lo], t_hi[t_hi > t_lo]
+        used = (t_hi > t_lo) & ~on_lattice[line[piece]]  # the lattice's lines: their points alone, below
+        piece, t_lo, t_hi = piece[used], t_lo[used], t_hi[used]
         # the exact integral: (line's share) (1/width) int_a^c C/sqrt(Q) dx
         tt = (t_lo + t_hi)[:, None] / 2 + (t_hi - t_lo)[:, None] / 2 * nodes
         ww = (t_hi - t_lo)[:, None] / 2 * gauss_weights / math.sqrt(alpha) * (share[line[piece]] / width)[:, None]
@@ -718,6 +681,66 @@ def correction_points(moved, spheres: set, samples: int) -> list:
         j = np.concatenate([np.repeat(col[piece], GAUSS), col[which]])
         out.append((k, s, weight, i, j))
     return out
+
+
+def _lines_across(moved, k: int, planes: list, span: tuple, width: float):
+    """:func:`correction_points`' lines across sphere ``k``'s silhouette, ``span = (y0, y1)`` its bottom and top:
+    their ``y``, each one's share ``(1/width) dy`` and its row of pixels.
+
+    ``[y0, y1]`` is cut at the rows' edges, where the silhouette crosses a column's edge (``Q = 0`` at ``x``
+    that edge, a quadratic in ``y``), and where a kink of the radiance (``planes``, :func:`kinks`) meets the
+    silhouette or is tangent to the lines; on each piece the Gauss-Legendre nodes in ``theta``
+    (:data:`GAUSS_Y`), ``y = c - h cos(theta)``. At each cut a pixel's part of a line's integral goes as a
+    square root of ``y`` (a chord's end, or a kink's crossing, enters or leaves the pixel's piece of the
+    line), which ``theta`` takes away.
+    """
+    camera = moved.camera
+    n, m = camera.resolution
+    edge, edge_y = camera.field_of_view / (2 * camera.focal_length), m * width / 2
+    (A, B, C), r = moved.spheres[k].center, moved.spheres[k].radius
+    D = A * A + B * B + C * C - r * r
+    column = np.arange(n + 1) * width - edge
+    e = A * column + C  # Q(x, y) = (B y + e)^2 - (y^2 + x^2 + 1) D: (B^2 - D) y^2 + 2 B e y + e^2 - (x^2 + 1) D
+    ca, cb, cc = B * B - D, 2 * B * e, e * e - (column * column + 1) * D
+    with np.errstate(invalid="ignore"):
+        crossings = (-cb[:, None] + np.array([-1.0, 1.0]) * np.sqrt(cb * cb - 4 * ca * cc)[:, None]) / (2 * ca)
+    middle, _, normal = edges.tangency_circle((0.0, 0.0, 0.0), (A, B, C), r)
+    meeting = [edges.circles_meet((A, B, C), r, plane, (middle, normal)) for plane in planes]
+    tangent = [edges.line_tangencies((A, B, C), r, *plane) for plane in planes]
+    y0, y1 = span
+    cuts = np.concatenate([[y0, y1], np.arange(m + 1) * width - edge_y, crossings.ravel(),
+                           *(p[:, 1] / p[:, 2] for p in meeting), *tangent])
+    cuts = np.unique(cuts[(cuts >= y0) & (cuts <= y1)])
+    centre, half = (cuts[:-1] + cuts[1:]) / 2, (cuts[1:] - cuts[:-1]) / 2
+    nodes, weights = _gauss_legendre(GAUSS_Y)
+    theta = (nodes + 1) * (math.pi / 2)
+    y = (centre[:, None] - half[:, None] * np.cos(theta)).ravel()
+    share = (half[:, None] * np.sin(theta) * weights * (math.pi / 2) / width).ravel()
+    return y, share, np.floor((np.repeat(centre, GAUSS_Y) + edge_y) / width)
+
+
+def _cuts_along(moved, k: int, planes: list, y, middle, half, margin: float):
+    """Where each line ``y`` of :func:`correction_points` (its chord on sphere ``k`` ``middle +- half``) crosses
+    a kink of the radiance (``planes``, :func:`kinks`), the circle where another sphere meets this one, or
+    another sphere's silhouette (where one hides the other; those whose image comes within ``margin``,
+    :func:`_seen_near`): as ``t`` of ``x = middle - half cos(t)``, each line's in order, NaN (none) last."""
+    (A, B, C), r = moved.spheres[k].center, moved.spheres[k].radius
+    crossing = [edges.line_crossings(y, (A, B, C), r, *plane) for plane in planes]
+    for other in _seen_near(moved, k, margin):
+        (Ao, Bo, Co), ro = moved.spheres[other].center, moved.spheres[other].radius
+        circle = edges.intersection_circle((A, B, C), r, (Ao, Bo, Co), ro)
+        if circle is not None:
+            crossing.append(edges.line_crossings(y, (A, B, C), r, circle[0], circle[2]))
+        Do = Ao * Ao + Bo * Bo + Co * Co - ro * ro
+        bo = Bo * y + Co
+        with np.errstate(invalid="ignore"):
+            root = np.sqrt((Ao * bo) ** 2 + (Do - Ao * Ao) * (bo * bo - (y * y + 1) * Do)) / (Do - Ao * Ao)
+        crossing.append(Ao * bo[:, None] / (Do - Ao * Ao) + np.array([-1.0, 1.0]) * root[:, None])
+    if not crossing:
+        return np.zeros((len(y), 0))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.sort(np.arccos(np.clip((middle[:, None] - np.concatenate(crossing, axis=1)) / half[:, None], -1, 1)),
+                       axis=1)
 
 
 def _seen_near(moved, k: int, margin: float) -> list:
