@@ -609,12 +609,7 @@ def correction_points(moved, spheres: set, samples: int) -> list:
         if D <= 0 or alpha <= 0 or C <= 0:
             continue
 
-        def radicand(y):  # of Q's roots along the line y: (A b)^2 + alpha (b^2 - (y^2 + 1) D), b = B y + C
-            b = B * y + C
-            return (A * b) ** 2 + alpha * (b * b - (y * y + 1) * D)
-
-        # Q(x) = (A x + b)^2 - (x^2 + y^2 + 1) D: -alpha x^2 + 2 A b x + b^2 - (y^2 + 1) D
-        lattice = np.flatnonzero(radicand(ys) > 0)
+        lattice = np.flatnonzero(_chord((A, B, C), r, ys)[1] > 0)
         if len(lattice) == 0:
             continue
         # the silhouette's bottom and top, y0 < y1: the roots of the discriminant, a quadratic in y (< 0 at y^2)
@@ -630,9 +625,8 @@ def correction_points(moved, spheres: set, samples: int) -> list:
         share = np.concatenate([np.zeros(len(lattice)), share_lines[inside]])
         row_of = np.concatenate([lattice // samples, row_lines[inside]]).astype(np.int64)
         on_lattice = np.arange(len(y)) < len(lattice)
-        disc = np.maximum(radicand(y), 0.0)
-        middle = A * (B * y + C) / alpha
-        half = np.sqrt(disc) / alpha
+        middle, half = _chord((A, B, C), r, y)
+        half = np.nan_to_num(half)  # 0 where a line at the top or bottom just misses, by a rounding
         x0, x1 = middle - half, middle + half
         reach = NEAR * width
         # both windows of every line, and the pixels each may reach: the piece of [lo, hi] in the offset-th
@@ -683,6 +677,20 @@ def correction_points(moved, spheres: set, samples: int) -> list:
     return out
 
 
+def _chord(centre, r, y):
+    """The chord of the sphere ``(centre, r)`` along each line ``y`` of the camera's rays ``(x, y, 1)``: its
+    middle and half-width in ``x`` (NaN where the line misses the sphere). Along the line the discriminant
+    (:func:`reference.equations.edges.discriminant`) is ``Q(x) = (A x + b)^2 - (x^2 + y^2 + 1) D``, ``b = B y +
+    C``, ``D = |c|^2 - r^2``: ``-alpha x^2 + 2 A b x + b^2 - (y^2 + 1) D``, ``alpha = D - A^2``, whose roots
+    are ``A b/alpha +- sqrt((A b)^2 + alpha (b^2 - (y^2 + 1) D))/alpha``."""
+    A, B, C = centre
+    D = A * A + B * B + C * C - r * r
+    alpha = D - A * A
+    b = B * y + C
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return A * b / alpha, np.sqrt((A * b) ** 2 + alpha * (b * b - (y * y + 1) * D)) / alpha
+
+
 def _lines_across(moved, k: int, planes: list, span: tuple, width: float):
     """:func:`correction_points`' lines across sphere ``k``'s silhouette, ``span = (y0, y1)`` its bottom and top:
     their ``y``, each one's share ``(1/width) dy`` and its row of pixels.
@@ -731,11 +739,8 @@ def _cuts_along(moved, k: int, planes: list, y, middle, half, margin: float):
         circle = edges.intersection_circle((A, B, C), r, (Ao, Bo, Co), ro)
         if circle is not None:
             crossing.append(edges.line_crossings(y, (A, B, C), r, circle[0], circle[2]))
-        Do = Ao * Ao + Bo * Bo + Co * Co - ro * ro
-        bo = Bo * y + Co
-        with np.errstate(invalid="ignore"):
-            root = np.sqrt((Ao * bo) ** 2 + (Do - Ao * Ao) * (bo * bo - (y * y + 1) * Do)) / (Do - Ao * Ao)
-        crossing.append(Ao * bo[:, None] / (Do - Ao * Ao) + np.array([-1.0, 1.0]) * root[:, None])
+        middle_o, half_o = _chord((Ao, Bo, Co), ro, y)
+        crossing.append(middle_o[:, None] + np.array([-1.0, 1.0]) * half_o[:, None])
     if not crossing:
         return np.zeros((len(y), 0))
     with np.errstate(invalid="ignore", divide="ignore"):

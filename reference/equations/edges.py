@@ -196,7 +196,8 @@ def line_crossings(y, centre, r, middle, normal):
 
     The circle is the sphere cut by the plane ``P.g = k`` (``g = normal``,
     ``k = normal.middle``: a terminator, a band's edge). A ray's point there
-    is ``P = z d``, ``d = (x, y, 1)``, ``z = k/(d.g)``; on the sphere
+    is ``P = z d``, ``d = (x, y, 1)``, ``z = k/(d.g)``; on the sphere it solves the report's quadratic,
+    "a = (x^+y^+1), b = (-2Ax-2By-2C), c = (A^+B^+C^-r^)":
     ``z^2 |d|^2 - 2 z (d.c) + |c|^2 - r^2 = 0``. Times ``(d.g)^2`` that is a
     quadratic in ``x``: ``k^2 |d|^2 - 2 k (d.c)(d.g) + (|c|^2 - r^2)(d.g)^2 = 0``.
     A root is on the near side where ``z`` is at most the vertex
@@ -218,9 +219,8 @@ def line_crossings(y, centre, r, middle, normal):
         if abs(k) <= 1e-14 * np.linalg.norm(centre) * np.linalg.norm(normal):
             # the plane holds the camera: the circle is seen edge-on, a line, d.g = 0, crossed where the ray
             # (all of it in the plane) meets the sphere
-            (A, B, C), gx = np.asarray(centre, np.float64), float(normal[0])
-            x = -e / gx
-            Q = (A * x + B * y + C) ** 2 - (x * x + y * y + 1) * (A * A + B * B + C * C - r * r)
+            x = -e / float(normal[0])
+            Q = discriminant((0.0, 0.0, 0.0), (x, y, np.ones_like(y)), centre, r)
             return np.stack([np.where(Q >= 0, x, np.nan), np.full_like(y, np.nan)], axis=1)
         root = np.sqrt(qb * qb - 4 * qa * qc)
         # the two roots without cancellation (qb and the root added with qb's sign); a linear one where qa is 0
