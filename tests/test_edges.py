@@ -382,10 +382,10 @@ def test_the_cameras_angles_are_refused_with_stripes():
 
 @pytest.mark.parametrize("case", ["sun and stripes", "lamp and specular", "culled"])
 def test_the_kernels_shading_at_the_curves_is_numpys(case, rng):
-    """The jumps and the silhouette correction's derivatives come from the kernel's shading at the NumPy
-    backend's nearest hits (:meth:`boundary.Shading.kernel_on`): at the rays on either side of every curve,
-    and at random rays, it is the NumPy backend's radiance to 1e-12 (shadows on; past 12 spheres the
-    kernel's shadow grids)."""
+    """The jumps and the silhouette correction's derivatives come from the kernel's nearest hits and shading
+    (:meth:`boundary.Shading.kernel_at`): at the rays on either side of every curve, and at random rays,
+    its hits are the NumPy backend's, bit for bit, and its radiance NumPy's to 1e-12 (shadows on; past 12
+    spheres the kernel's loop over every sphere and its shadow grids)."""
     from reference.camera import move_universe
     from reference.drjit_backend.device import types
     from reference.drjit_backend.gradients import Parameters
@@ -406,9 +406,17 @@ def test_the_kernels_shading_at_the_curves_is_numpys(case, rng):
                        + [rng.uniform(-0.3, 0.3, (500, 2))])
     z, ids = shading.front(s)
     assert {-1, 0, 1} <= set(ids.tolist())
-    numpy, kernel = shading.on(s, z, ids), shading.kernel_on(s, z, ids, T64)
+    kernel, kernel_z, kernel_ids = shading.kernel_at(s, T64)
+    np.testing.assert_array_equal(kernel_ids, ids)
+    np.testing.assert_array_equal(kernel_z, z)
+    numpy = shading.on(s, z, ids)
     assert np.abs(numpy).max() > 0.1
     np.testing.assert_allclose(kernel, numpy, rtol=0, atol=1e-12)
+    # the correction's central differences in z: shaded at z + nudge z, the hit's z returned as found
+    nudge = np.resize([1e-7, -1e-7, 0.0], len(s))
+    nudged, nudged_z, _ = shading.kernel_at(s, T64, nudge)
+    np.testing.assert_array_equal(nudged_z, z)
+    np.testing.assert_allclose(nudged, shading.on(s, np.where(ids >= 0, z + nudge * z, z), ids), rtol=0, atol=1e-12)
 
 
 def test_many_spheres_through_the_culled_kernel():

@@ -8,7 +8,7 @@ the curves where those decisions change adds is
 (:mod:`reference.equations.edges`). Here, each curve of the scene in camera
 space (:func:`curves`) is sampled at its quadrature nodes; the jump ``[L]``
 at each node is the kernel's radiance just on either side of it
-(:meth:`Shading.kernel_on`, :func:`jumps`); and the velocity ``v = (dF/dtheta)/|grad_s F|`` comes
+(:meth:`Shading.kernel_at`, :func:`jumps`); and the velocity ``v = (dF/dtheta)/|grad_s F|`` comes
 from Dr.Jit's derivatives of the curve's closed-form ``F`` (:data:`FUNCTIONS`).
 In four steps, after the interior term's kernels are launched: :func:`boundary_points` (the curves,
 their normals and the silhouette correction's points, on the host while those kernels run) and
@@ -268,7 +268,7 @@ def _may_cast(cj, rj, ck, rk, direction, position):
 
 class Shading:
     """The NumPy backend's radiance (after the dynamic-range scale) at any rays of a camera-space scene, in
-    float64 (:meth:`at`), or the kernel's at given hits (:meth:`kernel_on`)."""
+    float64 (:meth:`at`), or the kernel's (:meth:`kernel_at`)."""
 
     def __init__(self, moved, numerics: str | None = None):
         self.scene = replace(moved, render=replace(moved.render, precision="float64", post=(),
@@ -307,16 +307,19 @@ class Shading:
                              self.scene, self.spheres, self.numerics)
         return out * self.scale
 
-    def kernel_on(self, s, z, ids, T64) -> np.ndarray:
-        """:meth:`on` by the drjit kernel's shading (:func:`reference.drjit_backend.kernel.radiance_at`, in
-        float64): the same equations in one compiled launch, where NumPy's cost grows with the points."""
+    def kernel_at(self, s, T64, nudge=None):
+        """:meth:`at` by the drjit kernel (:func:`reference.drjit_backend.kernel.radiance_at`, in float64): the
+        same nearest hits and shading in one compiled launch, where NumPy's cost grows with the points and
+        the spheres. ``nudge`` (per ray): the shading at ``z + nudge z``. Returns the radiance ``(K, 3)``, and
+        the nearest hit's ``z`` and sphere (-1 for none)."""
         if len(s) == 0:
-            return np.zeros((0, 3))
-        which = aligned(T64.UInt, np.where(ids < 0, 0xFFFFFFFF, ids).astype(np.uint32))
-        radiance = radiance_at(self.scene, T64, aligned(T64.Float, s[:, 0]), aligned(T64.Float, s[:, 1]),
-                               aligned(T64.Float, z), which)
-        dr.eval(*radiance)
-        return np.stack([c.numpy() for c in radiance], axis=1) * self.scale
+            return np.zeros((0, 3)), np.zeros(0), np.zeros(0, np.int64)
+        radiance, z, ids = radiance_at(self.scene, T64, aligned(T64.Float, s[:, 0]), aligned(T64.Float, s[:, 1]),
+                                       None if nudge is None else aligned(T64.Float, nudge))
+        dr.eval(*radiance, z, ids)
+        ids = ids.numpy().astype(np.int64)
+        return (np.stack([c.numpy() for c in radiance], axis=1) * self.scale, z.numpy(),
+                np.where(ids == 0xFFFFFFFF, -1, ids))
 
 
 def jump_points(s, normal, side, silhouette):
@@ -449,8 +452,8 @@ def boundary_points(moved, fixed, T64, spheres: set, lights: set, samples: int) 
 
 def shade_boundary(found: Boundary, shading: Shading, T64) -> Boundary:
     """``found`` with the radiance its points need: the jumps along every curve, and the radiance's derivative
-    in ``z`` at the correction's points, by the kernel's shading (:meth:`Shading.kernel_on`) in one launch
-    where ``shading``'s numerics are the report's (the correction's); the nearest hits by ``shading``'s."""
+    in ``z`` at the correction's points, by the kernel's nearest hits and shading (:meth:`Shading.kernel_at`),
+    in one launch where ``shading``'s numerics are the report's (the correction's)."""
     derivative = shading if shading.scene.render.numerics == "report" else Shading(found.moved, "report")
     curves_ = found.curves
     silhouette = np.concatenate([np.full(len(curve.s), curve.kind == "silhouette") for curve in curves_]
@@ -459,24 +462,21 @@ def shade_boundary(found: Boundary, shading: Shading, T64) -> Boundary:
                           np.concatenate([normal for _, _, normal in found.normals] or [np.zeros((0, 2))]),
                           found.side, silhouette)
     corrected = np.concatenate([s for _, s, _, _, _ in found.windows] or [np.zeros((0, 2))])
-    # the nearest hits of both, then the jumps' rays and the correction's on either side of their hits
-    # (central differences in z, on the corrected sphere)
-    same = derivative is shading
-    z, ids = shading.front(np.concatenate([jumping, corrected]) if same else jumping)
-    zc, idc = (z[len(jumping):], ids[len(jumping):]) if same else derivative.front(corrected)
-    z, ids = z[:len(jumping)], ids[:len(jumping)]
+    # the correction's rays on either side of their nearest hits (central differences in z, kept where the
+    # corrected sphere is the nearest), then the jumps' rays at theirs: one launch where the numerics are one
+    around, nudge = np.concatenate([corrected] * 2), np.repeat([1e-7, -1e-7], len(corrected))
+    if derivative is shading:
+        values, z, ids = shading.kernel_at(np.concatenate([around, jumping]), T64,
+                                           np.concatenate([nudge, np.zeros(len(jumping))]))
+        values, radiance = values[:len(around)], values[len(around):]
+    else:
+        values, z, ids = derivative.kernel_at(around, T64, nudge)
+        radiance = shading.kernel_at(jumping, T64)[0]
+    (plus, minus), zc, idc = np.split(values, 2), z[:len(corrected)], ids[:len(corrected)]
     owner = np.concatenate([np.full(len(s), k) for k, s, *_ in found.windows] or [np.zeros(0, np.int64)])
     mine = idc == owner  # the points where their sphere is the nearest
     step = 1e-7 * zc[mine]
-    around = (np.concatenate([corrected[mine]] * 2), np.concatenate([zc[mine] + step, zc[mine] - step]),
-              np.concatenate([owner[mine]] * 2))
-    if same:
-        values = shading.kernel_on(np.concatenate([jumping, around[0]]), np.concatenate([z, around[1]]),
-                                   np.concatenate([ids, around[2]]), T64)
-        radiance, plus, minus = values[:len(jumping)], *np.split(values[len(jumping):], 2)
-    else:
-        radiance = shading.kernel_on(jumping, z, ids, T64)
-        plus, minus = np.split(derivative.kernel_on(*around, T64), 2)
+    plus, minus = plus[mine], minus[mine]
     keeps = np.split(mine, np.cumsum([len(s) for _, s, *_ in found.windows])[:-1])
     dL = np.split((plus - minus) / (2 * step)[:, None], np.cumsum([keep.sum() for keep in keeps])[:-1])
     derivatives = [(k, s[keep], weight[keep], i[keep], j[keep], d)

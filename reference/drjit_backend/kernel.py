@@ -110,16 +110,23 @@ def trace(scene: CameraSpaceScene, T: Types, samples: int, params=None, *, filte
     return _shade(scene, T, formulas, spheres, grads, sx, sy, z, ids, params is not None, filtered)
 
 
-def radiance_at(scene: CameraSpaceScene, T: Types, sx, sy, z, ids):
-    """The kernel's radiance (before the dynamic-range scale) where the rays ``(sx, sy)`` meet the spheres
-    ``ids`` (``0xFFFFFFFF``: none) at ``z``, not yet evaluated: :func:`trace`'s shading, at any rays (the
-    boundary term's, on either side of its curves). Returns ``(r, g, b)``."""
+def radiance_at(scene: CameraSpaceScene, T: Types, sx, sy, nudge=None):
+    """The kernel's radiance (before the dynamic-range scale) where the rays ``(sx, sy)`` first meet a sphere,
+    and that hit, not yet evaluated: :func:`trace`'s nearest hit and shading at any rays (the boundary term's,
+    on either side of its curves), every sphere tested (:func:`_nearest_unrolled`, or past
+    :data:`UNROLLED_SPHERES` :func:`_nearest_looped`). With ``nudge`` (per ray), the shading is at ``z +
+    nudge z`` (the boundary term's central differences in ``z``), the hit's ``z`` returned as found. Returns
+    ``((r, g, b), z, ids)``: ``inf`` and ``0xFFFFFFFF`` where nothing is hit."""
     dtype = np.dtype(scene.render.precision)
     formulas = numerics_for(scene.render.numerics, DRJIT)
     spheres = Spheres(scene, T, dtype)
     if spheres.count <= UNROLLED_SPHERES:
         spheres.read_entries()
-    return _shade(scene, T, formulas, spheres, {}, sx, sy, z, ids, False, True)[0]
+        z, ids = _nearest_unrolled(T, formulas, sx, sy, spheres.center, spheres.radius, spheres)
+    else:
+        z, ids = _nearest_looped(T, formulas, sx, sy, spheres.center, spheres.radius, spheres.count)
+    at = z if nudge is None else dr.select(nudge == 0, z, z + nudge * z)
+    return _shade(scene, T, formulas, spheres, {}, sx, sy, at, ids, False, True)[0], z, ids
 
 
 def _shade(scene, T, formulas, spheres: Spheres, grads, sx, sy, z, ids, differentiated: bool, filtered: bool):
@@ -218,6 +225,21 @@ def _nearest_unrolled(T, formulas, sx, sy, centre, radius, spheres: Spheres):
         closer = candidate < z
         z, ids = dr.select(closer, candidate, z), dr.select(closer, at, ids)
     return z, ids
+
+
+def _nearest_looped(T, formulas, sx, sy, centre, radius, count: int):
+    """The nearest hit testing every sphere in a symbolic loop (rays off the render's lattice, which its culling
+    grids do not cover): "we simply iterate through every object in our universe ... render only point with
+    the closest non-negative Z"; the first of equal roots wins, as in :func:`_nearest_unrolled`."""
+    def body(j, z, ids):
+        candidate = formulas.hit(sx, sy, *(dr.gather(T.Float, c, j) for c in centre), dr.gather(T.Float, radius, j))
+        closer = candidate < z
+        return j + 1, dr.select(closer, candidate, z), dr.select(closer, j, ids)
+
+    end = dr.opaque(T.UInt, count)  # one kernel whatever the count
+    state = (dr.zeros(T.UInt, dr.width(sx)), dr.full(T.Float, math.inf, dr.width(sx)),
+             dr.full(T.UInt, 0xFFFFFFFF, dr.width(sx)))
+    return dr.while_loop(state, lambda j, z, ids: j < end, body, label="every sphere")[1:]
 
 
 def _exponent(T, k):
