@@ -380,6 +380,24 @@ def test_the_cameras_angles_are_refused_with_stripes():
         reference.gradient(scene_of([striped], [SUN], size=8, samples=1), total, ["camera.pitch"])
 
 
+def test_every_curves_points_are_its_own_nodes_whatever_its_light():
+    """A curve's ``points_at``, which places its junctions and their stretches after its nodes are made, gives
+    back its nodes at their angles: for every kind of curve, and for the shadow edges of each of two lights
+    (each cast along its own light, not the last one's)."""
+    from reference.camera import move_universe
+
+    a = {"center": [-0.25, 0.0, 4.0], "radius": 0.6, "specular": 0.4,
+         "albedo": [{"pattern": "stripes", "axis": [0.0, 1.0, 0.0], "count": 4}, 0.8, 0.6]}
+    b = {"center": [0.3, 0.1, 4.3], "radius": 0.6}
+    moved = move_universe(scene_of([a, b, BACK], [LAMP, SUN], size=16, samples=2))
+    found = boundary.curves(moved, {0, 1, 2}, {0, 1})
+    assert {curve.kind for curve in found} == {"silhouette", "intersection", "band", "terminator", "shadow"}
+    assert {curve.light for curve in found if curve.kind == "shadow"} == {0, 1}
+    for curve in found:
+        np.testing.assert_allclose(boundary.edges.project(curve.points_at(curve.phi)), curve.s, rtol=0, atol=1e-12,
+                                   err_msg=f"{curve.kind} {curve.spheres} light {curve.light}")
+
+
 @pytest.mark.parametrize("case", ["sun and stripes", "lamp and specular", "culled"])
 def test_the_kernels_shading_at_the_curves_is_numpys(case, rng):
     """The jumps and the silhouette correction's derivatives come from the kernel's nearest hits and shading

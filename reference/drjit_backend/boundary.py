@@ -135,34 +135,81 @@ FUNCTIONS = {"silhouette": silhouette, "intersection": intersection, "shadow": s
 # --- the curves' nodes ----------------------------------------------------------------------------
 
 
-def _nodes(points_at, camera, kind, spheres, light=None, band_value=None, on=()):
-    """A :class:`Curve` from ``points_at(phi) -> (K, 3)`` camera-space points, with as many midpoint nodes as
-    its length in pixels asks, or ``None`` where none of its arcs lies in the image. A curve on the surface of
-    the spheres ``on`` (``(centre, r)`` each) keeps the nodes on their near side only: on the far side the
-    sphere itself hides the curve (and the near side's point on the same ray may lie on a curve of the same
-    equation: a band's circle whose plane holds the camera is seen edge-on, its two halves on one line).
-    Stretches hidden by another sphere are kept: their jump is 0."""
+@dataclass(frozen=True)
+class _Spec:
+    """A curve before its nodes: its :class:`Curve` names, the circle ``(middle, radius, normal)`` it is drawn
+    from, ``cast = (direction, position, centre, r)`` where a light casts that circle onto a receiving sphere
+    (a shadow edge), and the spheres ``on`` (``(centre, r)`` each) whose surface it lies on."""
+
+    kind: str
+    spheres: tuple
+    light: int | None = None
+    band: tuple | None = None
+    circle: tuple = ()
+    cast: tuple | None = None
+    on: tuple = ()
+
+    def points_at(self, phi):
+        """The curve's camera-space points at the angles ``phi`` (``(K, 3)``)."""
+        points = edges.circle_points(*self.circle, phi)
+        return points if self.cast is None else edges.cast_from_light(points, *self.cast)
+
+
+def _points(specs: list, phi: list):
+    """Each spec's :meth:`_Spec.points_at` at its angles ``phi[k]``, one array: ``(sum K, 3)``."""
+    return np.concatenate([spec.points_at(angles) for spec, angles in zip(specs, phi)])
+
+
+def _nodes(specs: list, camera) -> list[Curve]:
+    """The :class:`Curve` of each of ``specs`` with as many midpoint nodes as its length in pixels asks (from
+    256 chords), none where none of its arcs lies in the image; every curve's points in one pass of each
+    step. A curve on the surface of the spheres ``on`` keeps the nodes on their near side only: on the far
+    side the sphere itself hides the curve (and the near side's point on the same ray may lie on a curve of
+    the same equation: a band's circle whose plane holds the camera is seen edge-on, its two halves on one
+    line). Stretches hidden by another sphere are kept: their jump is 0."""
+    if not specs:
+        return []
     pixel = math.sqrt(edges.pixel_area(camera))
     _, ends = edges.midpoint_angles(256)
-    length = np.nansum(edges.arc_weights(edges.project(points_at(ends)))) / pixel
-    if not np.isfinite(length) or length == 0:
-        return None
-    count = max(MIN_NODES, int(math.ceil(length * NODES_PER_PIXEL)))
-    nodes, ends = edges.midpoint_angles(count)
-    points = points_at(np.concatenate([nodes, ends]))  # one call: a shadow edge's points are rays cast each time
-    s, ends_s = edges.project(points[:count]), edges.project(points[count:])
-    start, end = ends_s[:-1], ends_s[1:]
-    keep = np.all(np.isfinite(s), axis=1) & np.all(np.isfinite(start), axis=1) & np.all(np.isfinite(end), axis=1)
-    pieces = edges.pixel_pieces(start, end, camera)
+    sketch = edges.project(_points(specs, [ends] * len(specs)))
+    length = np.nansum(edges.arc_weights(sketch.reshape(len(specs), len(ends), 2)), axis=-1) / pixel
+    live = [k for k in range(len(specs)) if np.isfinite(length[k]) and length[k] > 0]
+    if not live:
+        return []
+    count = [max(MIN_NODES, int(math.ceil(length[k] * NODES_PER_PIXEL))) for k in live]
+    # per curve its nodes, then its ends: one call for all (a shadow edge's points are rays cast each time)
+    angles = [np.concatenate(edges.midpoint_angles(c)) for c in count]
+    points = _points([specs[k] for k in live], angles)
+    s_all = edges.project(points)
+    first = np.cumsum([0] + [len(a) for a in angles])[:-1]
+    node = np.concatenate([f + np.arange(c) for f, c in zip(first, count)])
+    start = np.concatenate([f + c + np.arange(c) for f, c in zip(first, count)])
+    s, begin, end = s_all[node], s_all[start], s_all[start + 1]
+    keep = np.all(np.isfinite(s), axis=1) & np.all(np.isfinite(begin), axis=1) & np.all(np.isfinite(end), axis=1)
+    pieces = edges.pixel_pieces(begin, end, camera)
     keep &= pieces[2].sum(axis=1) > 0
-    for centre, r in on:
+    curve_of = np.repeat(np.arange(len(live)), count)  # each node's place in live
+    for slot in range(max(len(spec.on) for spec in specs)):  # the spheres the curves lie on, first then second
+        on = [specs[k].on[slot] if len(specs[k].on) > slot else None for k in live]
+        rows = np.flatnonzero(np.array([sphere is not None for sphere in on])[curve_of])
+        centre = np.array([sphere[0] if sphere else (0.0, 0.0, 0.0) for sphere in on], np.float64)[curve_of[rows]]
+        r = np.array([sphere[1] if sphere else 1.0 for sphere in on], np.float64)[curve_of[rows]]
         with np.errstate(all="ignore"):
-            near = hit.hit_report(s[:, 0], s[:, 1], *centre, r)
-            keep &= np.abs(near - points[:count, 2]) <= 1e-6 * r
-    if not keep.any():
-        return None
-    return Curve(kind, tuple(spheres), light, band_value, points_at, nodes[keep], 2 * math.pi / count, s[keep],
-                 start[keep], end[keep], tuple(piece[keep] for piece in pieces))
+            near = hit.hit_report(s[rows, 0], s[rows, 1], *centre.T, r)
+            keep[rows] &= np.abs(near - points[node[rows], 2]) <= 1e-6 * r
+    out = []
+    bounds = np.cumsum([0] + count)
+    for index, k in enumerate(live):
+        part = slice(bounds[index], bounds[index + 1])
+        mine = keep[part]
+        if not mine.any():
+            continue
+        spec = specs[k]
+        nodes = angles[index][:count[index]]
+        out.append(Curve(spec.kind, tuple(spec.spheres), spec.light, spec.band, spec.points_at, nodes[mine],
+                         2 * math.pi / count[index], s[part][mine], begin[part][mine], end[part][mine],
+                         tuple(piece[part][mine] for piece in pieces)))
+    return out
 
 
 def curves(moved, spheres: set, lights: set) -> list[Curve]:
@@ -179,72 +226,67 @@ def curves(moved, spheres: set, lights: set) -> list[Curve]:
     centre = [np.asarray(s.center, np.float64) for s in moved.spheres]
     radius = [float(s.radius) for s in moved.spheres]
     geometry = list(zip(centre, radius))
-
-    def add(curve):
-        if curve is not None:
-            out.append(curve)
-
     for j in sorted(spheres):
         if centre[j] @ centre[j] > radius[j] ** 2:  # the camera is outside the sphere
-            circle = edges.tangency_circle((0.0, 0.0, 0.0), centre[j], radius[j])
-            add(_nodes(lambda phi, c=circle: edges.circle_points(*c, phi), camera, "silhouette", (j,)))
+            out.append(_Spec("silhouette", (j,), circle=edges.tangency_circle((0.0, 0.0, 0.0), centre[j], radius[j])))
     for i in range(len(geometry)):
         for j in range(i + 1, len(geometry)):
             circle = edges.intersection_circle(centre[i], radius[i], centre[j], radius[j]) if (
                 i in spheres or j in spheres) else None
             if circle is not None:
-                add(_nodes(lambda phi, c=circle: edges.circle_points(*c, phi), camera, "intersection", (i, j),
-                           on=(geometry[i], geometry[j])))
+                out.append(_Spec("intersection", (i, j), circle=circle, on=(geometry[i], geometry[j])))
     for k in sorted(spheres):
         for channel in moved.spheres[k].albedo:
             if isinstance(channel, Stripes):
                 for u in edges.band_edges(channel.count):
-                    circle = edges.band_circle(centre[k], radius[k], channel.axis, u)
-                    add(_nodes(lambda phi, c=circle: edges.circle_points(*c, phi), camera, "band", (k,),
-                               band_value=(tuple(channel.axis), u), on=(geometry[k],)))
-    if not moved.render.shadows:
-        return _unique(out)
+                    out.append(_Spec("band", (k,), band=(tuple(channel.axis), u), on=(geometry[k],),
+                                     circle=edges.band_circle(centre[k], radius[k], channel.axis, u)))
+    if moved.render.shadows:
+        out += _shadow_specs(moved, spheres, lights, geometry)
+    return _nodes(_unique(out), camera)
+
+
+def _shadow_specs(moved, spheres: set, lights: set, geometry: list) -> list:
+    """:func:`curves`' shadow edges and terminators, as :class:`_Spec`."""
+    out = []
     for index, light in enumerate(moved.lights):
         direction = None if light.direction is None else np.asarray(light.direction, np.float64)
         position = None if light.position is None else np.asarray(light.position, np.float64)
 
         def rim(j):  # the blocker's terminator: where the light's rays touch it
+            centre, r = geometry[j]
             if position is None:
-                return edges.terminator_circle(centre[j], radius[j], direction)
-            if np.linalg.norm(centre[j] - position) <= radius[j]:
+                return edges.terminator_circle(centre, r, direction)
+            if np.linalg.norm(centre - position) <= r:
                 return None
-            return edges.tangency_circle(position, centre[j], radius[j])
+            return edges.tangency_circle(position, centre, r)
 
         for k in range(len(geometry)):
             if (k in spheres or index in lights) and np.any(moved.spheres[k].specular):
                 circle = rim(k)
                 if circle is not None:
-                    add(_nodes(lambda phi, c=circle: edges.circle_points(*c, phi), camera, "terminator", (k,),
-                               light=index, on=(geometry[k],)))
+                    out.append(_Spec("terminator", (k,), index, circle=circle, on=(geometry[k],)))
         for j in range(len(geometry)):
             circle = rim(j)
             if circle is None:
                 continue
             for k in range(len(geometry)):
                 if k == j or not ({j, k} & spheres or index in lights) or not _may_cast(
-                        centre[j], radius[j], centre[k], radius[k], direction, position):
+                        *geometry[j], *geometry[k], direction, position):
                     continue
-                def cast(phi, c=circle, k=k):
-                    return edges.cast_from_light(edges.circle_points(*c, phi), direction, position, centre[k],
-                                                 radius[k])
-
-                add(_nodes(cast, camera, "shadow", (j, k), light=index, on=(geometry[k],)))
-    return _unique(out)
+                out.append(_Spec("shadow", (j, k), index, circle=circle, cast=(direction, position, *geometry[k]),
+                                 on=(geometry[k],)))
+    return out
 
 
-def _unique(curves_):
+def _unique(specs):
     """Each band curve once (a pattern shared by the three channels gives the same circle three times)."""
     seen, out = set(), []
-    for curve in curves_:
-        key = (curve.kind, curve.spheres, curve.light, curve.band)
+    for spec in specs:
+        key = (spec.kind, spec.spheres, spec.light, spec.band)
         if key not in seen:
             seen.add(key)
-            out.append(curve)
+            out.append(spec)
     return out
 
 

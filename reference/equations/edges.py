@@ -375,13 +375,14 @@ def midpoint_angles(count: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def arc_weights(ends):
-    """Each node's length of curve: the chord between the images of its two half-step points (``(K+1, 2)``).
+    """Each node's length of curve: the chord between the images of its two half-step points (``(K+1, 2)``,
+    or ``(..., K+1, 2)`` for several curves).
 
     >>> s = np.array([[0.0, 0.0], [3.0, 4.0], [3.0, 5.0]])
     >>> arc_weights(s).tolist()
     [5.0, 1.0]
     """
-    return np.linalg.norm(np.diff(ends, axis=0), axis=1)
+    return np.linalg.norm(np.diff(ends, axis=-2), axis=-1)
 
 
 def pixel_coordinates(s, camera):
