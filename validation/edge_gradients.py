@@ -513,8 +513,8 @@ def _curve_points(moved):
             out.append(lambda phi, k=rim: edges.circle_points(*k, phi))  # the terminator on sphere j
             for ck, rk in zip(centre, radius):
                 if ck is not cj:
-                    out.append(lambda phi, k=rim, ck=ck, rk=rk: edges.cast_from_light(
-                        edges.circle_points(*k, phi), direction, position, ck, rk))
+                    out.append(lambda phi, k=rim, ck=ck, rk=rk, d=direction, p=position: edges.cast_from_light(
+                        edges.circle_points(*k, phi), d, p, ck, rk))  # this light's, not the loop's last
     return out
 
 
