@@ -53,16 +53,17 @@ def extrapolated_difference(scene, field, component, h, weights=None):
     return richardson([finite_difference(scene, field, component, (s,), weights)[0] for s in (h, 2 * h, 4 * h)])
 
 
-def edge_difference(scene, field, component, weights=None):
+def edge_difference(scene, field, component, weights=None, **quadrature):
     """Central differences of ``sum(weights * I)`` at :data:`validation.edge_gradients.EDGE_STEPS`
     extrapolated to 0, ``I`` the pixel integrals by the quadrature that follows the edges
-    (:func:`validation.edge_gradients.edge_integrals`): ``(value, spread)``."""
+    (:func:`validation.edge_gradients.edge_integrals`, its ``rows`` and ``nodes`` in ``quadrature``):
+    ``(value, spread)``."""
     from validation.edge_gradients import EDGE_STEPS, edge_integrals, richardson
 
     weights = 1.0 if weights is None else weights
     values = []
     for h in EDGE_STEPS:
-        plus, minus = (edge_integrals(perturbed(scene, field, component, s * h)) for s in (1, -1))
+        plus, minus = (edge_integrals(perturbed(scene, field, component, s * h), **quadrature) for s in (1, -1))
         values.append(float((weights * (plus - minus)).sum() / (2 * h)))
     return richardson(values)
 
@@ -288,6 +289,52 @@ def test_the_l2_loss_in_the_radius_against_the_edge_following_reference():
     assert abs(grads["spheres[0].radius"] - fd) <= 0.01 * abs(fd), (grads["spheres[0].radius"], fd)
 
 
+HIGHLIGHT = {"center": [0.1, 0.0, 4.0], "radius": 0.8, "specular": 0.9, "lambert": 0.0, "ambient": 0.05,
+             "albedo": [0.9, 0.6, 0.3]}
+
+
+def test_a_highlight_near_the_silhouette_against_the_edge_following_reference(monkeypatch):
+    """A specular sphere lit from the side has its highlight a pixel or two inside its silhouette, where the
+    silhouette correction works: its share tapers to 0 (:func:`boundary._taper`), and its pieces are kept
+    within half the lobe's width (:func:`boundary._lobe`). The centre's x (a sum whose two sides cancel to a
+    tenth) within 0.5 % of the derivative of the pixel integrals (edge-following, at twice its default nodes:
+    at the default the highlight leaves it 7 % off), at 24 x 24 (16^2 samples) and at the cost table's 64 x 64
+    (4^2). Negative controls, each more than 1 % off: a share that stops at the window's end (at 64 x 64:
+    measured 180 %), pieces that ignore the lobe (at 24 x 24: 80 %). Before either, x was 9 times too large."""
+    mutants = {"window that stops": ("_taper", lambda x, *args: np.ones_like(x)),
+               "no lobe": ("_lobe", lambda moved, k: np.inf)}
+    for size, samples, mutant in ((24, 16, "no lobe"), (64, 4, "window that stops")):
+        scene = scene_of([HIGHLIGHT], [{"direction": [1.0, 0.2, -0.25]}], size=size, samples=samples, shadows=False)
+        ref, spread = edge_difference(scene, "spheres[0].center", 0, rows=24, nodes=12)
+        assert spread < 1e-4 * abs(ref)
+        ours = reference.gradient(scene, total, ["spheres[0].center"])[1]["spheres[0].center"][0]
+        assert abs(ours / ref - 1) <= 5e-3, (size, ours, ref)
+        with monkeypatch.context() as patch:
+            patch.setattr(boundary, *mutants[mutant])
+            broken = reference.gradient(scene, total, ["spheres[0].center"])[1]["spheres[0].center"][0]
+        assert abs(broken / ref - 1) > 1e-2, (size, mutant, broken, ref)
+
+
+@pytest.mark.slow
+def test_two_lights_shadows_and_highlights_against_the_edge_following_reference():
+    """Two specular spheres, a directional and a point light, shadows on: the radius within 0.5 % of the
+    edge-following reference, and that reference, whose shadow edges are each cast along their own light,
+    within 0.1 % of central differences of the image at 64^2 samples (cast along the last light, it was 9 %
+    off)."""
+    spheres = [{**FRONT, "specular": 0.5}, {**BACK, "specular": 0.3}]
+    scene = make_scene(spheres, [SUN, LAMP], camera={"resolution": [24, 24], "specular_exponent": 40},
+                       render={"backend": "drjit", "samples": 16, "shadows": True})
+    from dataclasses import replace
+
+    _, grads = reference.gradient(scene, total, ["spheres[0].radius"])
+    ref, spread = edge_difference(scene, "spheres[0].radius", 0)
+    fd, fd_spread = finite_difference(replace(scene, render=replace(scene.render, samples=64)), "spheres[0].radius", 0,
+                                      (0.02, 0.04))
+    assert spread < 1e-4 * abs(ref) and fd_spread < 1e-3 * abs(fd)
+    assert abs(ref - fd) <= 1e-3 * abs(fd), (ref, fd)
+    assert abs(grads["spheres[0].radius"] - ref) <= 5e-3 * abs(ref), (grads["spheres[0].radius"], ref)
+
+
 def test_a_point_lights_shadow():
     check(scene_of([FRONT, BACK], [LAMP], size=20), [("lights[0].position", 1)])
 
@@ -434,7 +481,9 @@ def test_the_kernels_shading_at_the_curves_is_numpys(case, rng):
     nudge = np.resize([1e-7, -1e-7, 0.0], len(s))
     nudged, nudged_z, _ = shading.kernel_at(s, T64, nudge)
     np.testing.assert_array_equal(nudged_z, z)
-    np.testing.assert_allclose(nudged, shading.on(s, np.where(ids >= 0, z + nudge * z, z), ids), rtol=0, atol=1e-12)
+    hit_z = np.where(ids >= 0, z, 0.0)
+    np.testing.assert_allclose(nudged, shading.on(s, np.where(ids >= 0, hit_z + nudge * hit_z, z), ids), rtol=0,
+                               atol=1e-12)
 
 
 def test_many_spheres_through_the_culled_kernel():
@@ -531,7 +580,7 @@ def _correction_part(scene, loss, field, monkeypatch, **settings):
 def test_the_silhouette_correction_converges_with_its_nodes(broken, monkeypatch):
     """The correction's integral, by its default rule (:data:`~reference.drjit_backend.boundary.GAUSS` nodes a
     piece of a line, :data:`~reference.drjit_backend.boundary.GAUSS_Y` lines a piece of a row), is that of a
-    rule with 8 times the nodes and lines to 0.2 % (measured: 0.05 %), on the L2 loss of a scene whose
+    rule with 8 times the nodes and lines to 0.2 % (measured: 0.16 %), on the L2 loss of a scene whose
     terminator crosses the windows: every place where its integrand jumps or bends is a cut of the pieces.
     Left uncut, the terminator in x (8 % off) or in y where it meets the silhouette or is tangent to the
     lines (3 % off), the rule is off by more than 1 % (negative controls)."""

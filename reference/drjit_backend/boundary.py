@@ -611,12 +611,16 @@ def _settled(total, settle):
 
 
 #: Gauss-Legendre nodes per piece of a line in :func:`silhouette_correction` (the pieces cut wherever the
-#: integrand jumps or bends: 2 give 64's integral to 1e-4, ``tests/test_edges.py``).
-GAUSS = 2
-#: How far from a silhouette, in pixels, :func:`silhouette_correction` corrects the lattice's sum.
-NEAR = 2.0
+#: integrand jumps or bends; their integrand includes the share :func:`_taper`, a polynomial of degree 5 in
+#: the distance: 3 nodes and :data:`GAUSS_Y` lines give the integral of 8 times both to 2e-3,
+#: ``tests/test_edges.py``).
+GAUSS = 3
+#: How far from a silhouette, in pixels, :func:`silhouette_correction`'s share tapers to 0: the lattice sums
+#: the rest, whose scale is this (at 2 pixels, the L2 radius of ``tests/test_edges.py`` moved by 2.6 % from
+#: 8^2 samples to 32^2; at 3, by 0.5 %).
+NEAR = 3.0
 #: Gauss-Legendre lines in ``y`` per piece of a row of pixels, in ``theta`` (:func:`correction_points`).
-GAUSS_Y = 8
+GAUSS_Y = 6
 
 
 def correction_points(moved, spheres: set, samples: int) -> list:
@@ -624,12 +628,13 @@ def correction_points(moved, spheres: set, samples: int) -> list:
     ``(k, s, weight, i, j)``: the rays ``s`` (``(K, 2)``), each one's weight in its pixel ``(i, j)``.
 
     The lattice's points within :data:`NEAR` pixels of each root of ``Q`` along their line (constant ``y``),
-    weighted ``-1/(S^2 sqrt(Q))``: the interior term's sum there, taken away. In its place the integral over
-    the same region of each pixel: along lines of constant ``y`` in ``[y0, y1]`` (the silhouette's bottom and
-    top), the Gauss-Legendre nodes in ``t`` of each piece of the windows (:data:`GAUSS`, their weights those of
-    ``(1/width) int_a^c dx/sqrt(Q)`` times the line's share), the pieces cut at the pixels' edges and where
-    the line crosses a kink of the radiance (:func:`kinks`), another sphere's silhouette or the circle where
-    another sphere meets this one; the lines at Gauss-Legendre nodes in ``theta`` (:data:`GAUSS_Y`, each line's
+    weighted ``-1/(S^2 sqrt(Q))`` times the share :func:`_taper`: that share of the interior term's sum there,
+    taken away. In its place the integral of the same share over each pixel: along lines of constant ``y`` in
+    ``[y0, y1]`` (the silhouette's bottom and top), the Gauss-Legendre nodes in ``t`` of each piece of the
+    windows (:data:`GAUSS`, their weights those of ``(1/width) int_a^c dx/sqrt(Q)`` times the line's share and
+    the taper's), the pieces cut at the pixels' edges and where the line crosses a kink of the radiance
+    (:func:`kinks`), another sphere's silhouette or the circle where another sphere meets this one, and kept
+    within half a specular lobe (:func:`_lobe`); the lines at Gauss-Legendre nodes in ``theta`` (:data:`GAUSS_Y`, each line's
     share ``(1/width) dy``), ``y = c - h cos(theta)`` on each piece of ``[y0, y1]`` cut at the rows' edges,
     where the silhouette crosses a column's edge, and where a kink meets the silhouette or is tangent to the
     lines. Not the lattice's lines: a line's ``int dx/sqrt(Q)`` over its chord is ``pi/sqrt(alpha)`` however
@@ -659,7 +664,8 @@ def correction_points(moved, spheres: set, samples: int) -> list:
         root = math.sqrt(max(qb * qb - 4 * qa * qc, 0.0))
         y0, y1 = sorted(((-qb - root) / (2 * qa), (-qb + root) / (2 * qa)))
         planes = kinks(moved, k)
-        y_lines, share_lines, row_lines = _lines_across(moved, k, planes, (y0, y1), width)
+        y_lines, share_lines, row_lines = _lines_across(moved, k, planes, (y0, y1), width,
+                                                        (y1 - y0) / 2 * _lobe(moved, k) / 2)
         inside = (row_lines >= 0) & (row_lines < m) & (share_lines > 0)
         # the lines: the lattice's (its points, weighted -1/(S^2 sqrt(Q))), then the Gauss-Legendre lines
         # (their exact integrals in x, each weighted its share (1/width) dy)
@@ -698,10 +704,13 @@ def correction_points(moved, spheres: set, samples: int) -> list:
         t_lo, t_hi = bounds[:, :-1].ravel(), bounds[:, 1:].ravel()
         used = (t_hi > t_lo) & ~on_lattice[line[piece]]  # the lattice's lines: their points alone, below
         piece, t_lo, t_hi = piece[used], t_lo[used], t_hi[used]
+        part, t_lo, t_hi = _split(t_lo, t_hi, _lobe(moved, k) / 2)
+        piece = piece[part]
         # the exact integral: (line's share) (1/width) int_a^c C/sqrt(Q) dx
         tt = (t_lo + t_hi)[:, None] / 2 + (t_hi - t_lo)[:, None] / 2 * nodes
         ww = (t_hi - t_lo)[:, None] / 2 * gauss_weights / math.sqrt(alpha) * (share[line[piece]] / width)[:, None]
         xx = mid[piece, None] - hh[piece, None] * np.cos(tt)
+        ww = ww * _taper(xx, mid[piece, None], hh[piece, None], reach)
         # minus the lattice's sum: (1/S^2) sum over the lattice's points in [a, c) of C/sqrt(Q), its lines only
         k_lo = np.ceil((a + edge) / width * samples - 0.5).astype(np.int64)
         k_hi = np.ceil((c + edge) / width * samples - 0.5).astype(np.int64)
@@ -712,11 +721,47 @@ def correction_points(moved, spheres: set, samples: int) -> list:
         q = (A * sx + B * yy[which] + C) ** 2 - (sx * sx + yy[which] ** 2 + 1) * D
         s = np.concatenate([np.stack([xx.ravel(), np.repeat(yy[piece], GAUSS)], axis=1),
                             np.stack([sx, yy[which]], axis=1)])
-        weight = np.concatenate([ww.ravel(), np.where(q > 0, -1 / (samples**2 * np.sqrt(np.where(q > 0, q, 1))), 0.0)])
+        summed = np.where(q > 0, -1 / (samples**2 * np.sqrt(np.where(q > 0, q, 1))), 0.0)
+        weight = np.concatenate([ww.ravel(), summed * _taper(sx, mid[which], hh[which], reach)])
         i = np.concatenate([np.repeat(row[piece], GAUSS), row[which]])
         j = np.concatenate([np.repeat(col[piece], GAUSS), col[which]])
         out.append((k, s, weight, i, j))
     return out
+
+
+def _taper(x, middle, half, reach):
+    """The share of :func:`silhouette_correction` at ``x`` on a chord ``middle +- half``: 1 at either end, 0
+    from ``reach`` inside it on, a smootherstep ``1 - (6u^5 - 15u^4 + 10u^3)`` of the distance ``u`` (in
+    ``reach``) from the end between. The correction takes this share of the part ``C/sqrt(Q)``, and the
+    lattice sums the rest, ``(1 - share) C/sqrt(Q)``: smooth (the share is twice differentiable), where a share
+    that stopped at ``reach`` would leave the lattice a jump, an error of the order of the part there and of
+    the lattice's spacing (a highlight a pixel or two from a silhouette took a 10 % error)."""
+    def falling(u):
+        u = np.clip(u, 0, 1)
+        return 1 - u * u * u * (10 - 15 * u + 6 * u * u)
+
+    return 1 - (1 - falling((x - (middle - half)) / reach)) * (1 - falling((middle + half - x) / reach))
+
+
+def _lobe(moved, k: int) -> float:
+    """The angle over which sphere ``k``'s radiance turns: where it is specular, the width ``1/sqrt(k)`` of the
+    lobe ``max(0, v.R)^k``, else infinite. :func:`correction_points` keeps its pieces within half of it, in
+    ``t`` along a line and, across the lines, in ``y`` (in the silhouette's half-height): a highlight near the
+    silhouette turns within a pixel's piece, which is long in ``t`` there (``x = m - h cos t``)."""
+    exponent = moved.camera.specular_exponent
+    if not np.any(moved.spheres[k].specular) or exponent <= 0:
+        return math.inf
+    return 1 / math.sqrt(exponent)
+
+
+def _split(lo, hi, longest: float):
+    """The pieces ``[lo, hi]`` cut into equal parts no longer than ``longest``: each part's piece, start, end."""
+    parts = np.maximum(1, np.ceil((hi - lo) / longest)).astype(np.int64)
+    piece = np.repeat(np.arange(len(lo)), parts)
+    offset = np.arange(parts.sum()) - np.repeat(np.cumsum(parts) - parts, parts)
+    span = ((hi - lo) / parts)[piece]
+    start = lo[piece] + offset * span
+    return piece, start, start + span
 
 
 def _chord(centre, r, y):
@@ -733,7 +778,7 @@ def _chord(centre, r, y):
         return A * b / alpha, np.sqrt((A * b) ** 2 + alpha * (b * b - (y * y + 1) * D)) / alpha
 
 
-def _lines_across(moved, k: int, planes: list, span: tuple, width: float):
+def _lines_across(moved, k: int, planes: list, span: tuple, width: float, longest: float = math.inf):
     """:func:`correction_points`' lines across sphere ``k``'s silhouette, ``span = (y0, y1)`` its bottom and top:
     their ``y``, each one's share ``(1/width) dy`` and its row of pixels.
 
@@ -761,7 +806,8 @@ def _lines_across(moved, k: int, planes: list, span: tuple, width: float):
     cuts = np.concatenate([[y0, y1], np.arange(m + 1) * width - edge_y, crossings.ravel(),
                            *(p[:, 1] / p[:, 2] for p in meeting), *tangent])
     cuts = np.unique(cuts[(cuts >= y0) & (cuts <= y1)])
-    centre, half = (cuts[:-1] + cuts[1:]) / 2, (cuts[1:] - cuts[:-1]) / 2
+    _, lo, hi = _split(cuts[:-1], cuts[1:], longest)
+    centre, half = (lo + hi) / 2, (hi - lo) / 2
     nodes, weights = _gauss_legendre(GAUSS_Y)
     theta = (nodes + 1) * (math.pi / 2)
     y = (centre[:, None] - half[:, None] * np.cos(theta)).ravel()
@@ -844,13 +890,15 @@ def silhouette_correction(found: Boundary, values, image_grad, T64, settle=None)
     varies from one ``S`` to the next by percents. Along a line of the
     lattice (constant ``y``), ``Q`` is a quadratic in ``x``, ``alpha (x - x0)(x1 - x)``,
     and ``x = m - h cos t`` takes the root away: ``dx/sqrt(Q) = dt/sqrt(alpha)``.
-    Within :data:`NEAR` pixels of each root the part's integral over each
-    pixel's box replaces the lattice's sum of it (:func:`correction_points`;
-    ``dL/dz`` there, on the sphere where it is the nearest, from
-    :func:`shade_boundary`): along lines of constant ``y``, Gauss-Legendre in
-    ``t`` (:data:`GAUSS` nodes a piece), the pieces cut at the pixels' edges
-    and wherever ``C`` jumps or bends (:func:`kinks`, the other spheres'
-    silhouettes and the circles where they meet this one); across them,
+    Near each root, a share of the part (1 at the root, tapering smoothly to 0
+    at :data:`NEAR` pixels, :func:`_taper`) has its integral over each pixel's
+    box replace the lattice's sum of it (:func:`correction_points`; ``dL/dz``
+    there, on the sphere where it is the nearest, from :func:`shade_boundary`);
+    what the lattice still sums is smooth. Along lines of constant ``y``,
+    Gauss-Legendre in ``t`` (:data:`GAUSS` nodes a piece), the pieces cut at
+    the pixels' edges and wherever ``C`` jumps or bends (:func:`kinks`, the
+    other spheres' silhouettes and the circles where they meet this one), and
+    kept within half a specular lobe (:func:`_lobe`); across them,
     Gauss-Legendre lines in ``y`` (:data:`GAUSS_Y` a piece of a row, each row
     cut where a silhouette or a kink's trace crosses a pixel's column or starts
     on a line). The lattice's own lines, tangent to the silhouette at its top and
