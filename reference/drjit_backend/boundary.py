@@ -858,7 +858,8 @@ def kinks(moved, k: int) -> list:
     a Lambertian or a specular weight (``max(0, n.l)`` has a kink there, and with shadows on, ``lit`` cuts the
     specular term), and each stripe band's edge (the albedo jumps). :func:`correction_points` cuts its
     pieces there: Gauss-Legendre across a kink converges as a low power of its nodes. Left whole: a shadow
-    edge that another sphere casts across a piece, the specular's own ``max(0, v.R)``, the saturation's clip."""
+    edge that another sphere casts across a piece, the specular's own ``max(0, v.R)`` (a kink only where the
+    exponent is below 2, and not a circle), the saturation's clip."""
     sphere = moved.spheres[k]
     centre, r = np.asarray(sphere.center, np.float64), float(sphere.radius)
     out = []
