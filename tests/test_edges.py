@@ -440,9 +440,15 @@ def test_every_curves_points_are_its_own_nodes_whatever_its_light():
     found = boundary.curves(moved, {0, 1, 2}, {0, 1})
     assert {curve.kind for curve in found} == {"silhouette", "intersection", "band", "terminator", "shadow"}
     assert {curve.light for curve in found if curve.kind == "shadow"} == {0, 1}
+    on = {"intersection": slice(0, 2), "band": slice(0, 1), "terminator": slice(0, 1), "shadow": slice(1, 2)}
     for curve in found:
-        np.testing.assert_allclose(boundary.edges.project(curve.points_at(curve.phi)), curve.s, rtol=0, atol=1e-12,
+        points = curve.points_at(curve.phi)
+        np.testing.assert_allclose(boundary.edges.project(points), curve.s, rtol=0, atol=1e-12,
                                    err_msg=f"{curve.kind} {curve.spheres} light {curve.light}")
+        for k in curve.spheres[on.get(curve.kind, slice(0, 0))]:  # kept on the near side of the spheres it lies on
+            sphere = moved.spheres[k]
+            near = reference.equations.hit.hit_report(curve.s[:, 0], curve.s[:, 1], *sphere.center, sphere.radius)
+            np.testing.assert_allclose(near, points[:, 2], rtol=1e-6, err_msg=f"{curve.kind} {curve.spheres}")
 
 
 @pytest.mark.parametrize("case", ["sun and stripes", "lamp and specular", "culled"])

@@ -187,16 +187,7 @@ def _nodes(specs: list, camera) -> list[Curve]:
     s, begin, end = s_all[node], s_all[start], s_all[start + 1]
     keep = np.all(np.isfinite(s), axis=1) & np.all(np.isfinite(begin), axis=1) & np.all(np.isfinite(end), axis=1)
     pieces = edges.pixel_pieces(begin, end, camera)
-    keep &= pieces[2].sum(axis=1) > 0
-    curve_of = np.repeat(np.arange(len(live)), count)  # each node's place in live
-    for slot in range(max(len(spec.on) for spec in specs)):  # the spheres the curves lie on, first then second
-        on = [specs[k].on[slot] if len(specs[k].on) > slot else None for k in live]
-        rows = np.flatnonzero(np.array([sphere is not None for sphere in on])[curve_of])
-        centre = np.array([sphere[0] if sphere else (0.0, 0.0, 0.0) for sphere in on], np.float64)[curve_of[rows]]
-        r = np.array([sphere[1] if sphere else 1.0 for sphere in on], np.float64)[curve_of[rows]]
-        with np.errstate(all="ignore"):
-            near = hit.hit_report(s[rows, 0], s[rows, 1], *centre.T, r)
-            keep[rows] &= np.abs(near - points[node[rows], 2]) <= 1e-6 * r
+    keep &= (pieces[2].sum(axis=1) > 0) & _near_side([specs[k].on for k in live], count, s, points[node, 2])
     out = []
     bounds = np.cumsum([0] + count)
     for index, k in enumerate(live):
@@ -210,6 +201,23 @@ def _nodes(specs: list, camera) -> list[Curve]:
                          2 * math.pi / count[index], s[part][mine], begin[part][mine], end[part][mine],
                          tuple(piece[part][mine] for piece in pieces)))
     return out
+
+
+def _near_side(on: list, count: list, s, z):
+    """Whether each node (ray slopes ``s``, depth ``z``; ``count[c]`` of them per curve, in order) lies on the
+    near side of every sphere its curve lies on (``on[c]``, ``(centre, r)`` each): the report's closer root
+    along its ray is its own point."""
+    keep = np.ones(len(s), bool)
+    curve_of = np.repeat(np.arange(len(on)), count)
+    for slot in range(max(len(spheres) for spheres in on)):  # the first sphere of each curve, then the second
+        sphere = [spheres[slot] if len(spheres) > slot else None for spheres in on]
+        rows = np.flatnonzero(np.array([each is not None for each in sphere])[curve_of])
+        centre = np.array([each[0] if each else (0.0, 0.0, 0.0) for each in sphere], np.float64)[curve_of[rows]]
+        r = np.array([each[1] if each else 1.0 for each in sphere], np.float64)[curve_of[rows]]
+        with np.errstate(all="ignore"):
+            near = hit.hit_report(s[rows, 0], s[rows, 1], *centre.T, r)
+            keep[rows] &= np.abs(near - z[rows]) <= 1e-6 * r
+    return keep
 
 
 def curves(moved, spheres: set, lights: set) -> list[Curve]:
