@@ -315,6 +315,23 @@ def test_a_highlight_near_the_silhouette_against_the_edge_following_reference(mo
         assert abs(broken / ref - 1) > 1e-2, (size, mutant, broken, ref)
 
 
+def test_the_correction_follows_a_lobe_no_sharper_than_its_bound():
+    """The pieces follow the specular lobe down to :data:`boundary.SHARPEST_LOBE`: an exponent past it takes
+    that exponent's points, not more (the pieces grow as the exponent: unbounded, 10^6 would take some
+    3 x 10^8 points), and a sharper lobe below it does take more."""
+    from reference.camera import move_universe
+
+    def points(exponent):
+        scene = make_scene([{**FRONT, "specular": 0.5}, BACK], [SUN],
+                           camera={"resolution": [32, 32], "specular_exponent": exponent},
+                           render={"backend": "drjit", "samples": 4, "shadows": True})
+        return sum(len(s) for _, s, *_ in boundary.correction_points(move_universe(scene), {0}, 4))
+
+    bound = points(boundary.SHARPEST_LOBE)
+    assert points(1e6) == bound
+    assert points(20.0) < points(100.0) < bound
+
+
 @pytest.mark.slow
 def test_two_lights_shadows_and_highlights_against_the_edge_following_reference():
     """Two specular spheres, a directional and a point light, shadows on: the radius within 0.5 % of the

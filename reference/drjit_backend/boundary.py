@@ -751,15 +751,22 @@ def _taper(x, middle, half, reach):
     return 1 - (1 - falling((x - (middle - half)) / reach)) * (1 - falling((middle + half - x) / reach))
 
 
+#: The sharpest specular lobe :func:`_lobe` follows, as its exponent: a sharper one takes this one's pieces
+#: (at 64 x 64, 30 times the points of the default exponent's; the pieces grow as the exponent, and without
+#: a bound an exponent of 10^6 would take some 3 x 10^8 points). Past it the correction's accuracy is not measured.
+SHARPEST_LOBE = 1000.0
+
+
 def _lobe(moved, k: int) -> float:
     """The angle over which sphere ``k``'s radiance turns: where it is specular, the width ``1/sqrt(k)`` of the
-    lobe ``max(0, v.R)^k``, else infinite. :func:`correction_points` keeps its pieces within half of it, in
-    ``t`` along a line and, across the lines, in ``y`` (in the silhouette's half-height): a highlight near the
-    silhouette turns within a pixel's piece, which is long in ``t`` there (``x = m - h cos t``)."""
+    lobe ``max(0, v.R)^k`` (``k`` at most :data:`SHARPEST_LOBE`), else infinite. :func:`correction_points`
+    keeps its pieces within half of it, in ``t`` along a line and, across the lines, in ``y`` (in the
+    silhouette's half-height): a highlight near the silhouette turns within a pixel's piece, which is long in
+    ``t`` there (``x = m - h cos t``)."""
     exponent = moved.camera.specular_exponent
     if not np.any(moved.spheres[k].specular) or exponent <= 0:
         return math.inf
-    return 1 / math.sqrt(exponent)
+    return 1 / math.sqrt(min(exponent, SHARPEST_LOBE))
 
 
 def _split(lo, hi, longest: float):
