@@ -260,22 +260,13 @@ def _shadow_specs(moved, spheres: set, lights: set, geometry: list) -> list:
     for index, light in enumerate(moved.lights):
         direction = None if light.direction is None else np.asarray(light.direction, np.float64)
         position = None if light.position is None else np.asarray(light.position, np.float64)
-
-        def rim(j):  # the blocker's terminator: where the light's rays touch it
-            centre, r = geometry[j]
-            if position is None:
-                return edges.terminator_circle(centre, r, direction)
-            if np.linalg.norm(centre - position) <= r:
-                return None
-            return edges.tangency_circle(position, centre, r)
-
         for k in range(len(geometry)):
             if (k in spheres or index in lights) and np.any(moved.spheres[k].specular):
-                circle = rim(k)
+                circle = _rim(light, *geometry[k])
                 if circle is not None:
                     out.append(_Spec("terminator", (k,), index, circle=circle, on=(geometry[k],)))
         for j in range(len(geometry)):
-            circle = rim(j)
+            circle = _rim(light, *geometry[j])  # the blocker's
             if circle is None:
                 continue
             for k in range(len(geometry)):
@@ -285,6 +276,17 @@ def _shadow_specs(moved, spheres: set, lights: set, geometry: list) -> list:
                 out.append(_Spec("shadow", (j, k), index, circle=circle, cast=(direction, position, *geometry[k]),
                                  on=(geometry[k],)))
     return out
+
+
+def _rim(light, centre, r):
+    """A light's terminator on the sphere ``(centre, r)``, where its rays touch it: ``(middle, radius,
+    normal)``, or ``None`` for a point light inside the sphere."""
+    if light.position is None:
+        return edges.terminator_circle(centre, r, np.asarray(light.direction, np.float64))
+    position = np.asarray(light.position, np.float64)
+    if np.linalg.norm(position - centre) <= r:
+        return None
+    return edges.tangency_circle(position, centre, r)
 
 
 def _unique(specs):
@@ -525,7 +527,7 @@ def shade_boundary(found: Boundary, shading: Shading, T64) -> Boundary:
     (plus, minus), zc, idc = np.split(values, 2), z[:len(corrected)], ids[:len(corrected)]
     owner = np.concatenate([np.full(len(s), k) for k, s, *_ in found.windows] or [np.zeros(0, np.int64)])
     mine = idc == owner  # the points where their sphere is the nearest
-    step = 1e-7 * zc[mine]
+    step = nudge[:len(corrected)][mine] * zc[mine]
     plus, minus = plus[mine], minus[mine]
     keeps = np.split(mine, np.cumsum([len(s) for _, s, *_ in found.windows])[:-1])
     dL = np.split((plus - minus) / (2 * step)[:, None], np.cumsum([keep.sum() for keep in keeps])[:-1])
@@ -671,9 +673,8 @@ def correction_points(moved, spheres: set, samples: int) -> list:
         qa, qb, qc = A * A * B * B + alpha * (B * B - D), 2 * B * C * (A * A + alpha), A * A * C * C + alpha * (C * C - D)
         root = math.sqrt(max(qb * qb - 4 * qa * qc, 0.0))
         y0, y1 = sorted(((-qb - root) / (2 * qa), (-qb + root) / (2 * qa)))
-        planes = kinks(moved, k)
-        y_lines, share_lines, row_lines = _lines_across(moved, k, planes, (y0, y1), width,
-                                                        (y1 - y0) / 2 * _lobe(moved, k) / 2)
+        planes, lobe = kinks(moved, k), _lobe(moved, k)
+        y_lines, share_lines, row_lines = _lines_across(moved, k, planes, (y0, y1), width, (y1 - y0) / 2 * lobe / 2)
         inside = (row_lines >= 0) & (row_lines < m) & (share_lines > 0)
         # the lines: the lattice's (its points, weighted -1/(S^2 sqrt(Q))), then the Gauss-Legendre lines
         # (their exact integrals in x, each weighted its share (1/width) dy)
@@ -703,7 +704,7 @@ def correction_points(moved, spheres: set, samples: int) -> list:
         yy, mid, hh, col = y[line], middle[line], half[line], row_of[line]
         ta = np.arccos(np.clip((mid - a) / hh, -1, 1))
         tc = np.arccos(np.clip((mid - c) / hh, -1, 1))
-        cuts = _cuts_along(moved, k, planes, y, middle, half, NEAR * width)
+        cuts = _cuts_along(moved, k, planes, y, middle, half, reach)
         # a line's cuts in order (NaN, none, last), each piece's clipped to it: in order too
         inside = cuts[line]
         inside = np.where(np.isnan(inside), tc[:, None], np.clip(inside, ta[:, None], tc[:, None]))
@@ -712,7 +713,7 @@ def correction_points(moved, spheres: set, samples: int) -> list:
         t_lo, t_hi = bounds[:, :-1].ravel(), bounds[:, 1:].ravel()
         used = (t_hi > t_lo) & ~on_lattice[line[piece]]  # the lattice's lines: their points alone, below
         piece, t_lo, t_hi = piece[used], t_lo[used], t_hi[used]
-        part, t_lo, t_hi = _split(t_lo, t_hi, _lobe(moved, k) / 2)
+        part, t_lo, t_hi = _split(t_lo, t_hi, lobe / 2)
         piece = piece[part]
         # the exact integral: (line's share) (1/width) int_a^c C/sqrt(Q) dx
         tt = (t_lo + t_hi)[:, None] / 2 + (t_hi - t_lo)[:, None] / 2 * nodes
@@ -880,13 +881,9 @@ def kinks(moved, k: int) -> list:
     out = []
     if np.any(sphere.lambert) or np.any(sphere.specular):
         for light in moved.lights:
-            if light.position is None:
-                circle = edges.terminator_circle(centre, r, light.direction)
-            elif np.linalg.norm(np.asarray(light.position, np.float64) - centre) > r:
-                circle = edges.tangency_circle(light.position, centre, r)
-            else:
-                continue
-            out.append((circle[0], circle[2]))
+            circle = _rim(light, centre, r)
+            if circle is not None:
+                out.append((circle[0], circle[2]))
     bands = {(tuple(channel.axis), u) for channel in sphere.albedo if isinstance(channel, Stripes)
              for u in edges.band_edges(channel.count)}
     for axis, u in sorted(bands):
