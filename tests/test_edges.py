@@ -468,6 +468,69 @@ def test_every_curves_points_are_its_own_nodes_whatever_its_light():
             np.testing.assert_allclose(near, points[:, 2], rtol=1e-6, err_msg=f"{curve.kind} {curve.spheres}")
 
 
+#: A scene whose near sphere's silhouette meets its own shadow's edge on the far sphere 0.006 pixels past the
+#: edge between two pixels (output rows 10 and 11, column 11): the junction's stretch, a hundredth of a pixel
+#: between it and the arcs' common end, crosses that edge (a scene of the random probes, its values as drawn).
+STRADDLED = ({"center": [0.3805404596674564, 0.7300276077377577, 4.778905236869561], "radius": 0.91883776566386,
+              "albedo": [0.76, 0.43, 0.2], "ambient": 0.1},
+             {"center": [-0.32255804317299896, -0.2976223967450612, 7.512699817003208],
+              "radius": 0.8681303519127264, "albedo": [0.58, 0.82, 0.22], "ambient": 0.1},
+             {"direction": [0.25262995047101705, 0.6791317536505797, -0.6891720897631445]})
+
+
+def pixel_gradient(scene, pixel, field):
+    """The gradient of one output pixel's sum of channels."""
+    weights = np.zeros((*scene.camera.resolution, 3))
+    weights[pixel] = 1
+    tensor = dr.llvm.ad.TensorXf64(weights) if scene.render.precision == "float64" else dr.llvm.ad.TensorXf(weights)
+    return reference.gradient(scene, lambda image: dr.sum(image * tensor, axis=None).array, [field])[1][field]
+
+
+def test_a_junctions_stretch_across_a_pixels_edge_is_shared_by_both_pixels(monkeypatch):
+    """Where the jump along a curve jumps (a junction), the stretch between the junction and the arcs' common
+    end takes the other node's jump, in each pixel it crosses. Here it crosses a pixel's edge: each of the two
+    pixels' derivatives within 0.5 % of the quadrature at 16 times the nodes (measured: 0.01 % and 0.12 %).
+    Given whole to the pixel of its middle, the stretch moved 28 % of the smaller pixel's derivative to the
+    other (0.0835 against 0.1160)."""
+    near, far, light = STRADDLED
+    scene = scene_of([near, far], [light], samples=16)
+    pixels = ((10, 11), (11, 11))
+    ours = [pixel_gradient(scene, pixel, "spheres[0].center")[1] for pixel in pixels]
+    monkeypatch.setattr(boundary, "NODES_PER_PIXEL", 16 * boundary.NODES_PER_PIXEL)
+    monkeypatch.setattr(boundary, "MIN_NODES", 16 * boundary.MIN_NODES)
+    fine = [pixel_gradient(scene, pixel, "spheres[0].center")[1] for pixel in pixels]
+    assert min(abs(value) for value in fine) > 0.1
+    np.testing.assert_allclose(ours, fine, rtol=5e-3)
+
+
+def test_a_junctions_stretch_across_a_pixels_edge_against_the_edge_following_reference():
+    """The two pixels of :func:`test_a_junctions_stretch_across_a_pixels_edge_is_shared_by_both_pixels` within
+    0.5 % of the derivative of their pixel integrals (edge-following, at twice its default nodes)."""
+    near, far, light = STRADDLED
+    scene = scene_of([near, far], [light], samples=16)
+    for pixel in ((10, 11), (11, 11)):
+        weights = np.zeros((24, 24, 3))
+        weights[pixel] = 1
+        ref, spread = edge_difference(scene, "spheres[0].center", 1, weights, rows=24, nodes=12)
+        assert spread < 1e-3 * abs(ref)
+        ours = pixel_gradient(scene, pixel, "spheres[0].center")[1]
+        assert abs(ours / ref - 1) <= 5e-3, (pixel, ours, ref)
+
+
+def test_a_hidden_sphere_has_no_gradient():
+    """A sphere wholly behind a nearer one, and its shadow edge, are not seen: every derivative of its centre and
+    radius is 0 (the jump across a hidden curve is the hiding sphere's radiance minus itself, which at the
+    sides' distance was 1e-6 and not 0), while the sphere in front has its own."""
+    front = {"center": [0.02, 0.76, 3.86], "radius": 0.89, "albedo": [0.6, 0.5, 0.4], "ambient": 0.1}
+    hidden = {"center": [0.07, 0.64, 5.65], "radius": 0.74, "albedo": [0.3, 0.8, 0.5], "ambient": 0.1}
+    scene = scene_of([front, hidden], [{"direction": [-0.47, 0.79, -0.4]}], samples=4)
+    weights = dr.llvm.ad.TensorXf64(np.random.default_rng(4).uniform(0, 1, (24, 24, 3)))
+    _, grads = reference.gradient(scene, lambda image: dr.sum(image * weights, axis=None).array,
+                                  ["spheres[0].center", "spheres[1].center", "spheres[1].radius"])
+    assert np.all(grads["spheres[1].center"] == 0) and grads["spheres[1].radius"] == 0
+    assert np.all(np.abs(grads["spheres[0].center"]) > 1e-3)
+
+
 @pytest.mark.parametrize("case", ["sun and stripes", "lamp and specular", "culled"])
 def test_the_kernels_shading_at_the_curves_is_numpys(case, rng):
     """The jumps and the silhouette correction's derivatives come from the kernel's nearest hits and shading

@@ -520,10 +520,10 @@ def shade_boundary(found: Boundary, shading: Shading, T64) -> Boundary:
     if derivative is shading:
         values, z, ids = shading.kernel_at(np.concatenate([around, jumping]), T64,
                                            np.concatenate([nudge, np.zeros(len(jumping))]))
-        values, radiance = values[:len(around)], values[len(around):]
+        values, radiance, front = values[:len(around)], values[len(around):], ids[len(around):]
     else:
         values, z, ids = derivative.kernel_at(around, T64, nudge)
-        radiance = shading.kernel_at(jumping, T64)[0]
+        radiance, _, front = shading.kernel_at(jumping, T64)
     (plus, minus), zc, idc = np.split(values, 2), z[:len(corrected)], ids[:len(corrected)]
     owner = np.concatenate([np.full(len(s), k) for k, s, *_ in found.windows] or [np.zeros(0, np.int64)])
     mine = idc == owner  # the points where their sphere is the nearest
@@ -535,11 +535,22 @@ def shade_boundary(found: Boundary, shading: Shading, T64) -> Boundary:
                    for (k, s, weight, i, j), keep, d in zip(found.windows, keeps, dL)]
     pairs = []
     ends = np.cumsum([len(curve.s) for curve in curves_])[:-1]
-    for curve, (ok, _, _), jump in zip(curves_, found.normals, np.split(jumps(radiance, silhouette), ends)):
-        jump = np.where(ok[:, None], jump, 0.0)
-        jump[np.abs(jump).max(axis=1) <= 1e-9 * max(np.abs(jump).max(), 1e-300)] = 0  # a hidden stretch
+    beside = np.split(front[:len(silhouette)], ends)  # the nearest hit just on each node's F > 0 side
+    for curve, (ok, _, _), jump, near in zip(curves_, found.normals, np.split(jumps(radiance, silhouette), ends),
+                                             beside):
+        jump = np.where((ok & _visible(curve, near))[:, None], jump, 0.0)
         pairs.append((junction_pairs(curve, jump), jump))
     return replace(found, jumps=pairs, derivatives=derivatives)
+
+
+def _visible(curve: Curve, front) -> np.ndarray:
+    """Whether each node of ``curve`` is seen, from ``front``, the nearest hit just on its ``F > 0`` side: that
+    hit is a sphere the curve lies on (a silhouette's sphere, a shadow edge's receiver, either of two that meet,
+    the sphere of a band's edge or of a terminator). Elsewhere a nearer sphere hides the curve (a shadow edge
+    also by its own blocker) and its jump is 0: the radiance on either side is then the hiding sphere's, whose
+    difference over the sides' distance is no jump (a hidden sphere's centre took a gradient of 1e-6 from it)."""
+    own = curve.spheres[1:] if curve.kind == "shadow" else curve.spheres
+    return np.isin(front, own)
 
 
 def place_junctions(found: Boundary, shading: Shading) -> Boundary:
@@ -557,7 +568,9 @@ def boundary_loss(found: Boundary, values, image_grad: np.ndarray, T64, settle=N
     to pixel ``p``, the pieces the node's arc cut by the pixels' boxes) times
     ``F(s_q; theta) - detach(F)``: its gradient is the node's share of
     ``sum_p g_p (1/|p|) int [L] v dl``. At a junction (:func:`junctions`) the
-    stretch between it and the arcs' common end takes the other node's jump.
+    stretch between it and the arcs' common end takes the other node's jump, in the pixels it crosses (cut by
+    their boxes as the arcs are: a stretch given whole to the pixel of its middle moved 28 % of one pixel's
+    derivative to its neighbour where a junction lay a hundredth of a pixel past the pixel's edge).
 
     Parameters
     ----------
@@ -587,8 +600,8 @@ def boundary_loss(found: Boundary, values, image_grad: np.ndarray, T64, settle=N
             middle = edges.project(curve.points_at(curve.phi[q] + curve.step / 2))
             junction = edges.project(curve.points_at(phi))
             stretch = np.linalg.norm(middle - junction, axis=1) * np.sign(curve.phi[q] + curve.step / 2 - phi)
-            ii, jj, inside = _pixel(junction + middle, camera)
-            g = np.where(inside[:, None], padded[ii, jj], 0.0)
+            ii, jj, fraction = edges.pixel_pieces(middle, junction, camera)  # a stretch may cross a pixel's edge
+            g = np.einsum("kpc,kp->kc", padded[ii, jj], fraction)
             np.subtract.at(coefficient, q, np.einsum("kc,kc->k", g, jump[q]) * stretch / (norm[q] * area))
             np.add.at(coefficient, q + 1, np.einsum("kc,kc->k", g, jump[q + 1]) * stretch / (norm[q + 1] * area))
         coefficient = np.where(ok, coefficient, 0.0)
@@ -937,10 +950,3 @@ def _gauss_legendre(count: int):
     """Gauss-Legendre nodes and weights on ``[-1, 1]`` (NumPy's, computed once per count)."""
     return np.polynomial.legendre.leggauss(count)
 
-
-def _pixel(twice_point, camera):
-    """The pixel of the midpoint of two points given as their sum, and whether it is in the image."""
-    n, m = camera.resolution
-    u = np.floor(edges.pixel_coordinates(twice_point / 2, camera))
-    inside = (u[:, 0] >= 0) & (u[:, 0] < n) & (u[:, 1] >= 0) & (u[:, 1] < m)
-    return np.where(inside, u[:, 0], 0).astype(np.int64), np.where(inside, u[:, 1], 0).astype(np.int64), inside

@@ -38,8 +38,9 @@ cuts the specular term
 
 Which side is which, and whether a curve is seen at all (a silhouette behind
 another sphere, a shadow on a hidden side), is not decided here: the jump is
-the renderer's own radiance just on either side, and a hidden stretch of a
-curve has a jump of 0.
+the renderer's own radiance just on either side, and a stretch of a curve
+that a nearer sphere hides (the nearest hit beside it is not a sphere the
+curve lies on) has a jump of 0.
 
 The quadrature is the midpoint rule in ``phi`` (:func:`midpoint_angles`),
 each node's arc the chord between the two half-step points around it
