@@ -478,6 +478,15 @@ STRADDLED = ({"center": [0.3805404596674564, 0.7300276077377577, 4.7789052368695
              {"direction": [0.25262995047101705, 0.6791317536505797, -0.6891720897631445]})
 
 
+#: A specular sphere before a diffuse one, lit from the camera's side, whose terminator meets its silhouette
+#: (a scene of the random probes, its positions as drawn).
+SHINY = ({"center": [-0.32241417053740273, 0.5027611849508486, 3.9136217396079362], "radius": 0.8800804207725232,
+          "albedo": [0.78, 0.35, 0.24], "ambient": 0.1, "specular": 0.5944598089253557},
+         {"center": [0.0996250604486848, -0.5599003787114623, 5.446838558621542], "radius": 0.9354378388596162,
+          "albedo": [0.54, 0.71, 0.97], "ambient": 0.1},
+         {"direction": [-0.5516531672065972, 0.03963000353474302, -0.8331315898048558]})
+
+
 def pixel_gradient(scene, pixel, field):
     """The gradient of one output pixel's sum of channels."""
     weights = np.zeros((*scene.camera.resolution, 3))
@@ -515,6 +524,62 @@ def test_a_junctions_stretch_across_a_pixels_edge_against_the_edge_following_ref
         assert spread < 1e-3 * abs(ref)
         ours = pixel_gradient(scene, pixel, "spheres[0].center")[1]
         assert abs(ours / ref - 1) <= 5e-3, (pixel, ours, ref)
+
+
+def test_a_shadow_edge_is_cast_from_end_to_end():
+    """The near sphere's shadow on the far one of :data:`STRADDLED` ends where the light's rays graze the far
+    sphere: its span (:func:`boundary._span`) reaches both ends, cast there and not a millionth of a radian
+    past them, and its nodes run over nothing else."""
+    from reference.camera import move_universe
+
+    near, far, light = STRADDLED
+    found = boundary.curves(move_universe(scene_of([near, far], [light], samples=2)), {0}, set())
+    (shadow,) = [curve for curve in found if curve.kind == "shadow"]
+    spec = shadow.points_at.__self__
+    a, b = spec.span
+    assert 0 < b - a < 2 * np.pi
+    circle = spec.circle + (np.array([a, b, a - 1e-6, b + 1e-6]),)
+    cast = np.isfinite(boundary.edges.cast_from_light(boundary.edges.circle_points(*circle), *spec.cast))
+    assert cast.all(axis=1).tolist() == [True, True, False, False]
+    assert np.all(np.isfinite(shadow.s)) and len(shadow.phi) == boundary.MIN_NODES
+
+
+@pytest.mark.parametrize("case", ["shadow edge's end", "terminator at the silhouette"])
+def test_where_a_curve_ends_each_pixel_converges_with_the_nodes(case, monkeypatch):
+    """A pixel's derivative where a curve ends, within 1e-4 of the quadrature at 16 times the nodes.
+
+    A shadow edge that ends on the receiver's terminator (:data:`STRADDLED`): over the whole circle, the node
+    whose arc passed the end was dropped and the curve past the last node's arc left out, 5.5 % of the pixel.
+    A terminator that meets a specular sphere's silhouette (:data:`SHINY`, its exponent 60): its last node
+    lay a millionth of a pixel inside the silhouette, and its jump was the silhouette's, 3 % of the pixel."""
+    near, far, light = STRADDLED
+    scene, pixels = {
+        "shadow edge's end": (scene_of([near, far], [light], samples=16), [(10, 9)]),
+        "terminator at the silhouette": (make_scene(
+            list(SHINY[:2]), [SHINY[2]], camera={"resolution": [24, 24], "specular_exponent": 60.0},
+            render={"backend": "drjit", "samples": 16, "shadows": True}), [(13, 9), (11, 20)])}[case]
+    ours = [pixel_gradient(scene, pixel, "spheres[0].center")[1] for pixel in pixels]
+    monkeypatch.setattr(boundary, "NODES_PER_PIXEL", 16 * boundary.NODES_PER_PIXEL)
+    monkeypatch.setattr(boundary, "MIN_NODES", 16 * boundary.MIN_NODES)
+    fine = [pixel_gradient(scene, pixel, "spheres[0].center")[1] for pixel in pixels]
+    assert min(abs(value) for value in fine) > 0.1
+    np.testing.assert_allclose(ours, fine, rtol=1e-4)
+
+
+@pytest.mark.slow
+def test_a_terminator_at_the_silhouette_against_the_edge_following_reference():
+    """The two pixels of the terminator case of :func:`test_where_a_curve_ends_each_pixel_converges_with_the_nodes`
+    at 64^2 samples (its highlight is under a pixel wide: at 16^2 the interior term is 0.2 % off) within 0.1 % of
+    the derivative of the pixel integrals (edge-following, at four times its default nodes)."""
+    scene = make_scene(list(SHINY[:2]), [SHINY[2]], camera={"resolution": [24, 24], "specular_exponent": 60.0},
+                       render={"backend": "drjit", "samples": 64, "shadows": True})
+    for pixel in ((13, 9), (11, 20)):
+        weights = np.zeros((24, 24, 3))
+        weights[pixel] = 1
+        ref, spread = edge_difference(scene, "spheres[0].center", 1, weights, rows=48, nodes=24)
+        assert spread < 1e-4 * abs(ref)
+        ours = pixel_gradient(scene, pixel, "spheres[0].center")[1]
+        assert abs(ours / ref - 1) <= 1e-3, (pixel, ours, ref)
 
 
 def test_a_hidden_sphere_has_no_gradient():

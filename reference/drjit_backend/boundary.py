@@ -139,7 +139,8 @@ FUNCTIONS = {"silhouette": silhouette, "intersection": intersection, "shadow": s
 class _Spec:
     """A curve before its nodes: its :class:`Curve` names, the circle ``(middle, radius, normal)`` it is drawn
     from, ``cast = (direction, position, centre, r)`` where a light casts that circle onto a receiving sphere
-    (a shadow edge), and the spheres ``on`` (``(centre, r)`` each) whose surface it lies on."""
+    (a shadow edge), the spheres ``on`` (``(centre, r)`` each) whose surface it lies on, and ``span = (a,
+    b)``, the circle's angles between which a shadow edge is cast (:func:`_span`; ``None``: all of it)."""
 
     kind: str
     spheres: tuple
@@ -148,11 +149,52 @@ class _Spec:
     circle: tuple = ()
     cast: tuple | None = None
     on: tuple = ()
+    span: tuple | None = None
 
     def points_at(self, phi):
-        """The curve's camera-space points at the angles ``phi`` (``(K, 3)``)."""
+        """The curve's camera-space points at the angles ``phi`` (``(K, 3)``); with a ``span``, ``phi`` in
+        ``[0, 2 pi]`` runs over it as ``a + (b - a)(1 - cos(phi/2))/2``, its nodes closer together toward its
+        ends."""
+        if self.span is not None:
+            a, b = self.span
+            phi = a + (b - a) * (1 - np.cos(np.asarray(phi, np.float64) / 2)) / 2
         points = edges.circle_points(*self.circle, phi)
         return points if self.cast is None else edges.cast_from_light(points, *self.cast)
+
+
+#: Rounds of :func:`_span`, each cutting the interval around an end of a shadow edge in :data:`SECTIONS`: from
+#: the sketch's chord (a 256th of the circle), four place it to some 1e-12 of the angle.
+SPAN_ROUNDS = 4
+
+
+def _span(spec: _Spec, ends, cast):
+    """``spec`` with the span of the circle it is cast over, where the sketch's points (at the angles ``ends``,
+    ``0`` to ``2 pi``; ``cast``, whether each is cast, one run of them) show one stretch and not all of it: each
+    end found by :data:`SPAN_ROUNDS` rounds that cut the interval between a cast point and one that is not.
+
+    A shadow edge ends where the light's rays from the blocker's terminator graze the receiver (its own
+    terminator). The midpoint rule over the whole circle then dropped the node whose arc passed the end,
+    and left out the curve between its last node's arc and the end: up to a node's arc where the jump
+    times the velocity does not vanish (the cast point moves as the square root of the angle to the end),
+    5 % of a pixel's derivative. Over the span, in ``(1 - cos(phi/2))/2``, the nodes reach both ends and
+    draw together toward them as the square root takes away."""
+    change = np.flatnonzero(cast[1:] != cast[:-1])
+    if len(change) != 2:  # every point cast, none, or more than one stretch: the whole circle
+        return spec
+    cuts = np.arange(1, SECTIONS) / SECTIONS
+    lo, hi = ends[change], ends[change + 1]  # per end, the angles around it, cast at lo where cast[change]
+    inside = cast[change]
+    for _ in range(SPAN_ROUNDS):
+        phi = lo[:, None] + (hi - lo)[:, None] * cuts
+        hit = np.all(np.isfinite(spec.points_at(phi.ravel())), axis=1).reshape(phi.shape)
+        # the first cut whose being cast differs from lo's (none: the last piece)
+        differs = hit != inside[:, None]
+        first = np.where(differs.any(axis=1), np.argmax(differs, axis=1), len(cuts))
+        lo, hi = lo + (hi - lo) * first / SECTIONS, lo + (hi - lo) * (first + 1) / SECTIONS
+    # the cast side of each end: lo where lo is cast, hi where it is not
+    end = np.where(inside, lo, hi)
+    start, stop = (end[1], end[0]) if inside[0] else (end[0], end[1])
+    return replace(spec, span=(start, stop if stop > start else stop + 2 * math.pi))
 
 
 def _points(specs: list, phi: list):
@@ -171,7 +213,10 @@ def _nodes(specs: list, camera) -> list[Curve]:
         return []
     pixel = math.sqrt(edges.pixel_area(camera))
     _, ends = edges.midpoint_angles(256)
-    sketch = edges.project(_points(specs, [ends] * len(specs)))
+    points = _points(specs, [ends] * len(specs)).reshape(len(specs), len(ends), 3)
+    cast = np.all(np.isfinite(points), axis=2)
+    specs = [_span(spec, ends, cast[k]) if spec.cast is not None else spec for k, spec in enumerate(specs)]
+    sketch = edges.project(points.reshape(-1, 3))
     length = np.nansum(edges.arc_weights(sketch.reshape(len(specs), len(ends), 2)), axis=-1) / pixel
     live = [k for k in range(len(specs)) if np.isfinite(length[k]) and length[k] > 0]
     if not live:
@@ -535,22 +580,28 @@ def shade_boundary(found: Boundary, shading: Shading, T64) -> Boundary:
                    for (k, s, weight, i, j), keep, d in zip(found.windows, keeps, dL)]
     pairs = []
     ends = np.cumsum([len(curve.s) for curve in curves_])[:-1]
-    beside = np.split(front[:len(silhouette)], ends)  # the nearest hit just on each node's F > 0 side
-    for curve, (ok, _, _), jump, near in zip(curves_, found.normals, np.split(jumps(radiance, silhouette), ends),
-                                             beside):
-        jump = np.where((ok & _visible(curve, near))[:, None], jump, 0.0)
+    k = len(silhouette)  # the nearest hit just on either side of each node
+    beside = zip(np.split(front[:k], ends), np.split(front[k:2 * k], ends))
+    for curve, (ok, _, _), jump, (plus, minus) in zip(curves_, found.normals,
+                                                      np.split(jumps(radiance, silhouette), ends), beside):
+        jump = np.where((ok & _visible(curve, plus, minus))[:, None], jump, 0.0)
         pairs.append((junction_pairs(curve, jump), jump))
     return replace(found, jumps=pairs, derivatives=derivatives)
 
 
-def _visible(curve: Curve, front) -> np.ndarray:
-    """Whether each node of ``curve`` is seen, from ``front``, the nearest hit just on its ``F > 0`` side: that
-    hit is a sphere the curve lies on (a silhouette's sphere, a shadow edge's receiver, either of two that meet,
-    the sphere of a band's edge or of a terminator). Elsewhere a nearer sphere hides the curve (a shadow edge
-    also by its own blocker) and its jump is 0: the radiance on either side is then the hiding sphere's, whose
-    difference over the sides' distance is no jump (a hidden sphere's centre took a gradient of 1e-6 from it)."""
+def _visible(curve: Curve, plus, minus) -> np.ndarray:
+    """Whether each node of ``curve`` is seen, from the nearest hits just on its ``F > 0`` side (``plus``) and
+    on the other (``minus``): each is a sphere the curve lies on (a shadow edge's receiver, either of two that
+    meet, the sphere of a band's edge or of a terminator; a silhouette's sphere on its inner side alone).
+
+    Elsewhere either a nearer sphere hides the curve (a shadow edge also its own blocker), and the radiance on
+    either side is the hiding sphere's, whose difference over the sides' distance is no jump (a hidden
+    sphere's centre took a gradient of 1e-6 from it); or one side passes a silhouette, where a curve on a
+    sphere meets its edge, and the difference is that silhouette's jump, which its own curve carries (a
+    terminator's last node a millionth of a pixel inside the silhouette moved one pixel's derivative by
+    16 %). The jump there is 0."""
     own = curve.spheres[1:] if curve.kind == "shadow" else curve.spheres
-    return np.isin(front, own)
+    return np.isin(plus, own) & (curve.kind == "silhouette" or np.isin(minus, own))
 
 
 def place_junctions(found: Boundary, shading: Shading) -> Boundary:
