@@ -582,6 +582,50 @@ def test_a_terminator_at_the_silhouette_against_the_edge_following_reference():
         assert abs(ours / ref - 1) <= 1e-3, (pixel, ours, ref)
 
 
+@pytest.mark.parametrize("case", ["shadow across the window", "two silhouettes cross"])
+def test_the_silhouette_correction_converges_where_its_window_is_shadowed_or_hidden(case, monkeypatch):
+    """The correction's pieces are cut where a shadow edge that another sphere casts crosses a line (its
+    nodes' chords, :func:`boundary._crossings`), and its lines where that edge turns, ends or passes behind
+    a silhouette (:func:`boundary._turns`) and where another sphere's silhouette turns or crosses this one's
+    (:func:`boundary._crossing_silhouettes`): within 1e-2 of four times its nodes along and across the lines
+    (measured: 3e-3 and 4e-5 on the first, 7e-6 on the second). Uncut, Gauss-Legendre summed the jump of
+    ``dL/dz`` at the shadow's edge and the square root where a hiding silhouette turns: the far sphere of
+    :data:`STRADDLED` moved along x had a pixel 10 % off and one at a tenth of its value (-0.0086 against
+    -0.076); the radius of the second of two spheres that meet, 6e-4, a value that swung with the nodes."""
+    near, far, light = STRADDLED
+    a = {"center": [-0.25, 0.0, 4.0], "radius": 0.6, "albedo": [0.9, 0.4, 0.2], "ambient": 0.2}
+    b = {"center": [0.3, 0.1, 4.3], "radius": 0.6, "albedo": [0.2, 0.5, 0.9], "ambient": 0.2}
+    if case == "shadow across the window":
+        scene = scene_of([near, far], [light], samples=16)
+        values = lambda: [pixel_gradient(scene, pixel, "spheres[1].center")[0] for pixel in ((10, 10), (10, 11))]
+        rtol = 1e-2
+    else:
+        scene = scene_of([a, b], [SUN], size=16, samples=4, shadows=False)
+        values = lambda: [reference.gradient(scene, total, ["spheres[1].radius"])[1]["spheres[1].radius"]]
+        rtol = 1e-4
+    ours = values()
+    monkeypatch.setattr(boundary, "GAUSS", 4 * boundary.GAUSS)
+    monkeypatch.setattr(boundary, "GAUSS_Y", 4 * boundary.GAUSS_Y)
+    fine = values()
+    assert min(abs(value) for value in fine) > 0.05
+    np.testing.assert_allclose(ours, fine, rtol=rtol)
+
+
+def test_a_shadow_across_the_window_against_the_edge_following_reference():
+    """The two pixels of the first case of
+    :func:`test_the_silhouette_correction_converges_where_its_window_is_shadowed_or_hidden` at 64^2 samples
+    within 1 % of the derivative of their pixel integrals (edge-following, at four times its default nodes)."""
+    near, far, light = STRADDLED
+    scene = scene_of([near, far], [light], samples=64)
+    for pixel in ((10, 10), (10, 11)):
+        weights = np.zeros((24, 24, 3))
+        weights[pixel] = 1
+        ref, spread = edge_difference(scene, "spheres[1].center", 0, weights, rows=48, nodes=24)
+        assert spread < 1e-3 * abs(ref)
+        ours = pixel_gradient(scene, pixel, "spheres[1].center")[0]
+        assert abs(ours / ref - 1) <= 1e-2, (pixel, ours, ref)
+
+
 def test_a_hidden_sphere_has_no_gradient():
     """A sphere wholly behind a nearer one, and its shadow edge, are not seen: every derivative of its centre and
     radius is 0 (the jump across a hidden curve is the hiding sphere's radiance minus itself, which at the

@@ -544,7 +544,8 @@ def boundary_points(moved, fixed, T64, spheres: set, lights: set, samples: int) 
         ok = np.isfinite(norm) & (norm > 0) & (np.abs(F.numpy()) <= 0.1 * side * norm)
         norm = np.where(ok, norm, 1)
         normals.append((ok, norm, gradient / norm[:, None]))
-    return Boundary(moved, side, found, normals, correction_points(moved, spheres, samples))
+    shadows = [curve for curve in found if curve.kind == "shadow"]
+    return Boundary(moved, side, found, normals, correction_points(moved, spheres, samples, shadows))
 
 
 def shade_boundary(found: Boundary, shading: Shading, T64) -> Boundary:
@@ -697,7 +698,7 @@ NEAR = 3.0
 GAUSS_Y = 6
 
 
-def correction_points(moved, spheres: set, samples: int) -> list:
+def correction_points(moved, spheres: set, samples: int, shadows: list = ()) -> list:
     """The points of :func:`silhouette_correction` near the silhouettes of the spheres ``spheres``, per sphere
     ``(k, s, weight, i, j)``: the rays ``s`` (``(K, 2)``), each one's weight in its pixel ``(i, j)``.
 
@@ -733,12 +734,11 @@ def correction_points(moved, spheres: set, samples: int) -> list:
         lattice = np.flatnonzero(_chord((A, B, C), r, ys)[1] > 0)
         if len(lattice) == 0:
             continue
-        # the silhouette's bottom and top, y0 < y1: the roots of the discriminant, a quadratic in y (< 0 at y^2)
-        qa, qb, qc = A * A * B * B + alpha * (B * B - D), 2 * B * C * (A * A + alpha), A * A * C * C + alpha * (C * C - D)
-        root = math.sqrt(max(qb * qb - 4 * qa * qc, 0.0))
-        y0, y1 = sorted(((-qb - root) / (2 * qa), (-qb + root) / (2 * qa)))
+        y0, y1 = _extent((A, B, C), r)
         planes, lobe = kinks(moved, k), _lobe(moved, k)
-        y_lines, share_lines, row_lines = _lines_across(moved, k, planes, (y0, y1), width, (y1 - y0) / 2 * lobe / 2)
+        received = [c for c in shadows if c.spheres[1] == k]
+        y_lines, share_lines, row_lines = _lines_across(moved, k, planes, (y0, y1), width, (y1 - y0) / 2 * lobe / 2,
+                                                        received)
         inside = (row_lines >= 0) & (row_lines < m) & (share_lines > 0)
         # the lines: the lattice's (its points, weighted -1/(S^2 sqrt(Q))), then the Gauss-Legendre lines
         # (their exact integrals in x, each weighted its share (1/width) dy)
@@ -768,7 +768,7 @@ def correction_points(moved, spheres: set, samples: int) -> list:
         yy, mid, hh, col = y[line], middle[line], half[line], row_of[line]
         ta = np.arccos(np.clip((mid - a) / hh, -1, 1))
         tc = np.arccos(np.clip((mid - c) / hh, -1, 1))
-        cuts = _cuts_along(moved, k, planes, y, middle, half, reach)
+        cuts = _cuts_along(moved, k, planes, y, middle, half, reach, received)
         # a line's cuts in order (NaN, none, last), each piece's clipped to it: in order too
         inside = cuts[line]
         inside = np.where(np.isnan(inside), tc[:, None], np.clip(inside, ta[:, None], tc[:, None]))
@@ -858,7 +858,8 @@ def _chord(centre, r, y):
         return A * b / alpha, np.sqrt((A * b) ** 2 + alpha * (b * b - (y * y + 1) * D)) / alpha
 
 
-def _lines_across(moved, k: int, planes: list, span: tuple, width: float, longest: float = math.inf):
+def _lines_across(moved, k: int, planes: list, span: tuple, width: float, longest: float = math.inf,
+                  shadows: list = ()):
     """:func:`correction_points`' lines across sphere ``k``'s silhouette, ``span = (y0, y1)`` its bottom and top:
     their ``y``, each one's share ``(1/width) dy`` and its row of pixels.
 
@@ -883,7 +884,10 @@ def _lines_across(moved, k: int, planes: list, span: tuple, width: float, longes
     meeting = [edges.circles_meet((A, B, C), r, plane, (middle, normal)) for plane in planes]
     tangent = [edges.line_tangencies((A, B, C), r, *plane) for plane in planes]
     y0, y1 = span
-    cuts = np.concatenate([[y0, y1], np.arange(m + 1) * width - edge_y, crossings.ravel(),
+    near = [moved.spheres[j] for j in _seen_near(moved, k, 0.0) if _in_front(moved.spheres[j])]  # images that meet
+    hiding = [_crossing_silhouettes(moved.spheres[k], other, (middle, normal)) for other in near]
+    cuts = np.concatenate([[y0, y1], np.arange(m + 1) * width - edge_y, crossings.ravel(), *hiding,
+                           *(_turns(curve, near) for curve in shadows),
                            *(p[:, 1] / p[:, 2] for p in meeting), *tangent])
     cuts = np.unique(cuts[(cuts >= y0) & (cuts <= y1)])
     _, lo, hi = _split(cuts[:-1], cuts[1:], longest)
@@ -895,7 +899,7 @@ def _lines_across(moved, k: int, planes: list, span: tuple, width: float, longes
     return y, share, np.floor((np.repeat(centre, GAUSS_Y) + edge_y) / width)
 
 
-def _cuts_along(moved, k: int, planes: list, y, middle, half, margin: float):
+def _cuts_along(moved, k: int, planes: list, y, middle, half, margin: float, shadows: list = ()):
     """Where each line ``y`` of :func:`correction_points` (its chord on sphere ``k`` ``middle +- half``) crosses
     a kink of the radiance (``planes``, :func:`kinks`), the circle where another sphere meets this one, or
     another sphere's silhouette (where one hides the other; those whose image comes within ``margin``,
@@ -909,11 +913,79 @@ def _cuts_along(moved, k: int, planes: list, y, middle, half, margin: float):
             crossing.append(edges.line_crossings(y, (A, B, C), r, circle[0], circle[2]))
         middle_o, half_o = _chord((Ao, Bo, Co), ro, y)
         crossing.append(middle_o[:, None] + np.array([-1.0, 1.0]) * half_o[:, None])
+    crossing += [_crossings(y, curve) for curve in shadows]
     if not crossing:
         return np.zeros((len(y), 0))
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.sort(np.arccos(np.clip((middle[:, None] - np.concatenate(crossing, axis=1)) / half[:, None], -1, 1)),
                        axis=1)
+
+
+def _extent(centre, r):
+    """The bottom and top ``y0 < y1`` of the silhouette of the sphere ``(centre, r)`` (the camera outside it,
+    its centre ahead): the roots of the discriminant's, a quadratic in ``y`` (< 0 at ``y^2``), of the chord's
+    half-width (:func:`_chord`)."""
+    A, B, C = centre
+    D = A * A + B * B + C * C - r * r
+    alpha = D - A * A
+    qa, qb, qc = A * A * B * B + alpha * (B * B - D), 2 * B * C * (A * A + alpha), A * A * C * C + alpha * (C * C - D)
+    root = math.sqrt(max(qb * qb - 4 * qa * qc, 0.0))
+    return tuple(sorted(((-qb - root) / (2 * qa), (-qb + root) / (2 * qa))))
+
+
+def _crossing_silhouettes(sphere, other, tangency):
+    """The ``y`` where the silhouette of ``other`` turns (its bottom and top, :func:`_extent`) and where it
+    crosses that of ``sphere`` (``tangency``, its tangency circle's plane ``(middle, normal)``): the rays that
+    touch both, ``v.c/sqrt(D) = |v|`` for each (``D = |c|^2 - r^2``), lie on the plane through the camera
+    ``v.(c/sqrt(D) - c'/sqrt(D')) = 0``, which cuts the tangency circle in two points
+    (:func:`reference.equations.edges.circles_meet`). ``NaN`` where they do not cross."""
+    (c, r), (c2, r2) = ((np.asarray(s.center, np.float64), float(s.radius)) for s in (sphere, other))
+    normal = c / math.sqrt(c @ c - r * r) - c2 / math.sqrt(c2 @ c2 - r2 * r2)
+    meet = edges.circles_meet(c, r, (np.zeros(3), normal), tangency)
+    return np.concatenate([_extent(c2, r2), meet[:, 1] / meet[:, 2]])
+
+
+def _turns(curve: Curve, near: list):
+    """The ``y`` where ``curve``'s nodes turn back in ``y`` (a line of constant ``y`` is tangent to it there),
+    where a run of its neighbouring nodes ends (it meets a silhouette, or leaves the image) and where it
+    crosses the silhouette of one of the spheres ``near`` (which may hide it from there on): at the nearest
+    node, or between two by the discriminant's linear interpolation."""
+    y = curve.s[:, 1]
+    apart = np.flatnonzero(~np.isclose(np.diff(curve.phi), curve.step))
+    dy = np.diff(y)
+    turn = np.flatnonzero(dy[1:] * dy[:-1] < 0) + 1
+    out = [y[turn], y[apart], y[apart + 1], y[[0, -1]]]
+    for sphere in near:
+        Q = edges.discriminant(*_camera_ray(curve.s[:, 0], curve.s[:, 1]), sphere.center, sphere.radius)
+        cross = np.flatnonzero(Q[1:] * Q[:-1] < 0)
+        out.append(y[cross] + Q[cross] / (Q[cross] - Q[cross + 1]) * (y[cross + 1] - y[cross]))
+    return np.concatenate(out)
+
+
+def _crossings(y, curve: Curve):
+    """Where each line ``y`` crosses ``curve``, in ``x``: on the chords between its neighbouring nodes, a line's
+    in any order, NaN past them (``(L, C)``). A chord is a 16th of a pixel long, and its point within about
+    its length squared times the curve's curvature of the curve's."""
+    neighbours = np.flatnonzero(np.isclose(np.diff(curve.phi), curve.step))
+    a, b = curve.s[neighbours], curve.s[neighbours + 1]
+    order = np.argsort(y)
+    start = np.searchsorted(y[order], np.minimum(a[:, 1], b[:, 1]), side="right")
+    count = np.searchsorted(y[order], np.maximum(a[:, 1], b[:, 1]), side="right") - start
+    chord = np.repeat(np.arange(len(a)), count)
+    line = order[start[chord] + np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)]
+    a, b = a[chord], b[chord]
+    x = a[:, 0] + (y[line] - a[:, 1]) / (b[:, 1] - a[:, 1]) * (b[:, 0] - a[:, 0])
+    per_line = np.bincount(line, minlength=len(y))
+    out = np.full((len(y), max(per_line.max(initial=0), 1)), np.nan)
+    sort = np.argsort(line, kind="stable")
+    out[line[sort], np.arange(len(line)) - np.repeat(np.cumsum(per_line) - per_line, per_line)] = x[sort]
+    return out
+
+
+def _in_front(sphere) -> bool:
+    """Whether the camera is outside ``sphere`` and its centre ahead: its silhouette a closed curve."""
+    (A, B, C), r = sphere.center, sphere.radius
+    return C > 0 and A * A + B * B + C * C - r * r > 0 and B * B + C * C - r * r > 0
 
 
 def _seen_near(moved, k: int, margin: float) -> list:
@@ -937,9 +1009,10 @@ def kinks(moved, k: int) -> list:
     ``(middle, normal)`` (the plane ``P.normal = middle.normal``): each light's terminator where the sphere has
     a Lambertian or a specular weight (``max(0, n.l)`` has a kink there, and with shadows on, ``lit`` cuts the
     specular term), and each stripe band's edge (the albedo jumps). :func:`correction_points` cuts its
-    pieces there: Gauss-Legendre across a kink converges as a low power of its nodes. Left whole: a shadow
-    edge that another sphere casts across a piece, the specular's own ``max(0, v.R)`` (a kink only where the
-    exponent is below 2, and not a circle), the saturation's clip."""
+    pieces there: Gauss-Legendre across a kink converges as a low power of its nodes. A shadow edge that
+    another sphere casts on this one is no circle, and its pieces are cut at its curve's nodes
+    (:func:`_crossings`). Left whole: the specular's own ``max(0, v.R)`` (a kink only where the exponent is
+    below 2, and not a circle), the saturation's clip."""
     sphere = moved.spheres[k]
     centre, r = np.asarray(sphere.center, np.float64), float(sphere.radius)
     out = []
@@ -974,13 +1047,14 @@ def silhouette_correction(found: Boundary, values, image_grad, T64, settle=None)
     what the lattice still sums is smooth. Along lines of constant ``y``,
     Gauss-Legendre in ``t`` (:data:`GAUSS` nodes a piece), the pieces cut at
     the pixels' edges and wherever ``C`` jumps or bends (:func:`kinks`, the
-    other spheres' silhouettes and the circles where they meet this one), and
+    other spheres' silhouettes and the circles where they meet this one, the
+    shadow edges other spheres cast on this one), and
     kept within half a specular lobe (:func:`_lobe`); across them,
     Gauss-Legendre lines in ``y`` (:data:`GAUSS_Y` a piece of a row, each row
     cut where a silhouette or a kink's trace crosses a pixel's column or starts
-    on a line). The lattice's own lines, tangent to the silhouette at its top and
+    on a line, where a shadow edge turns, ends or passes behind a silhouette, and where another
+    sphere's silhouette turns or crosses this one's). The lattice's own lines, tangent to the silhouette at its top and
     bottom, summed this part with an error of up to a line's share there.
-    Left uncut: a shadow edge that another sphere casts across a window.
     """
     padded = _padded(image_grad)
     total = T64.Float(0)
