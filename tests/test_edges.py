@@ -528,7 +528,7 @@ def test_a_junctions_stretch_across_a_pixels_edge_against_the_edge_following_ref
 
 def test_a_shadow_edge_is_cast_from_end_to_end():
     """The near sphere's shadow on the far one of :data:`STRADDLED` ends where the light's rays graze the far
-    sphere: its span (:func:`boundary._span`) reaches both ends, cast there and not a millionth of a radian
+    sphere: its span (:func:`boundary._spans`) reaches both ends, cast there and not a millionth of a radian
     past them, and its nodes run over nothing else."""
     from reference.camera import move_universe
 
@@ -544,20 +544,38 @@ def test_a_shadow_edge_is_cast_from_end_to_end():
     assert np.all(np.isfinite(shadow.s)) and len(shadow.phi) == boundary.MIN_NODES
 
 
-@pytest.mark.parametrize("case", ["shadow edge's end", "terminator at the silhouette"])
+#: A small sphere that meets the large one behind it, its shadow on it cast from two stretches of its
+#: terminator (the rest lies inside the large sphere); a scene of the random probes, its positions as drawn.
+MEETING = ({"center": [0.08848385710377504, 0.006300186936884777, 5.569346582045261], "radius": 0.4220586509332273,
+            "albedo": [0.6, 0.5, 0.4], "ambient": 0.1},
+           {"center": [0.7824188190011583, 0.5511278849453789, 8.954439801846123], "radius": 3.386325344760236,
+            "albedo": [0.58, 0.76, 0.29], "ambient": 0.1},
+           {"direction": [-0.5234447106632222, 0.6750861319429323, -0.5198695503075991]})
+
+
+@pytest.mark.parametrize("case", ["shadow edge's end", "two stretches of a shadow", "terminator at the silhouette"])
 def test_where_a_curve_ends_each_pixel_converges_with_the_nodes(case, monkeypatch):
     """A pixel's derivative where a curve ends, within 1e-4 of the quadrature at 16 times the nodes.
 
     A shadow edge that ends on the receiver's terminator (:data:`STRADDLED`): over the whole circle, the node
     whose arc passed the end was dropped and the curve past the last node's arc left out, 5.5 % of the pixel.
+    A blocker that meets its receiver (:data:`MEETING`) casts its shadow from two stretches of its terminator,
+    each a curve of its own from end to end (before, 4.4 % of the pixel).
     A terminator that meets a specular sphere's silhouette (:data:`SHINY`, its exponent 60): its last node
     lay a millionth of a pixel inside the silhouette, and its jump was the silhouette's, 3 % of the pixel."""
     near, far, light = STRADDLED
     scene, pixels = {
         "shadow edge's end": (scene_of([near, far], [light], samples=16), [(10, 9)]),
+        "two stretches of a shadow": (scene_of(list(MEETING[:2]), [MEETING[2]], samples=16), [(7, 7)]),
         "terminator at the silhouette": (make_scene(
             list(SHINY[:2]), [SHINY[2]], camera={"resolution": [24, 24], "specular_exponent": 60.0},
             render={"backend": "drjit", "samples": 16, "shadows": True}), [(13, 9), (11, 20)])}[case]
+    if case == "two stretches of a shadow":
+        from reference.camera import move_universe
+
+        spans = [curve.points_at.__self__.span for curve in boundary.curves(move_universe(scene), {0}, set())
+                 if curve.kind == "shadow"]
+        assert len(spans) == 2 and all(0 < b - a < np.pi for a, b in spans)
     ours = [pixel_gradient(scene, pixel, "spheres[0].center")[1] for pixel in pixels]
     monkeypatch.setattr(boundary, "NODES_PER_PIXEL", 16 * boundary.NODES_PER_PIXEL)
     monkeypatch.setattr(boundary, "MIN_NODES", 16 * boundary.MIN_NODES)
@@ -624,6 +642,40 @@ def test_a_shadow_across_the_window_against_the_edge_following_reference():
         assert spread < 1e-3 * abs(ref)
         ours = pixel_gradient(scene, pixel, "spheres[1].center")[0]
         assert abs(ours / ref - 1) <= 1e-2, (pixel, ours, ref)
+
+
+def test_the_derivative_in_z_takes_the_smooth_side_of_a_band_edge():
+    """The correction's derivative of the radiance in ``z`` at points on a stripe band's edge: their central
+    difference (1e-7 of the depth either side) straddles the edge, where the albedo jumps, and is the jump
+    over twice the step, some 10^6; :func:`boundary.z_derivative` takes the one-sided difference on the smooth
+    side, within 1e-3 of the derivative a hundredth of a degree inside the band. (A point a
+    hundred-thousandth of a pixel from an edge, among a window's Gauss nodes, moved one pixel's correction
+    ten times over.)"""
+    from reference.camera import move_universe
+    from reference.drjit_backend.device import types
+
+    sphere = {"center": [0.0, 0.0, 4.0], "radius": 1.0, "ambient": 0.1,
+              "albedo": [{"pattern": "stripes", "axis": [0.0, 1.0, 0.0], "count": 4}, 0.6, 0.4]}
+    shading = boundary.Shading(move_universe(scene_of([sphere], [SUN], size=8, samples=1)))
+    T64 = types("float64", None)
+
+    def derivative(u, central=False):
+        """At the points of normal ``(x, u, -sqrt(1 - x^2 - u^2))``, x = -0.3 .. 0.3."""
+        x = np.linspace(-0.3, 0.3, 7)
+        point = np.stack([x, np.full(7, u), 4.0 - np.sqrt(1 - x * x - u * u)], axis=1)
+        s = point[:, :2] / point[:, 2:]
+        radiance, z, _ = shading.kernel_at(np.concatenate([s] * 3), T64, np.repeat([1e-7, -1e-7, 0.0], 7))
+        plus, minus, at = np.split(radiance, 3)
+        step = 1e-7 * z[:7]
+        return (plus - minus) / (2 * step)[:, None] if central else boundary.z_derivative(plus, at, minus, step)
+
+    edge = 0.5  # n.axis at a band's end
+    central, ours = derivative(edge, central=True), derivative(edge)
+    inside = np.where(np.abs(derivative(edge + 2e-4) - ours).sum(axis=1, keepdims=True)
+                      < np.abs(derivative(edge - 2e-4) - ours).sum(axis=1, keepdims=True),
+                      derivative(edge + 2e-4), derivative(edge - 2e-4))
+    assert np.abs(central).max() > 1e5  # the edge is straddled
+    np.testing.assert_allclose(ours, inside, rtol=1e-3, atol=1e-3 * np.abs(inside).max())
 
 
 def test_a_hidden_sphere_has_no_gradient():

@@ -140,7 +140,7 @@ class _Spec:
     """A curve before its nodes: its :class:`Curve` names, the circle ``(middle, radius, normal)`` it is drawn
     from, ``cast = (direction, position, centre, r)`` where a light casts that circle onto a receiving sphere
     (a shadow edge), the spheres ``on`` (``(centre, r)`` each) whose surface it lies on, and ``span = (a,
-    b)``, the circle's angles between which a shadow edge is cast (:func:`_span`; ``None``: all of it)."""
+    b)``, the circle's angles between which a shadow edge is cast (:func:`_spans`; ``None``: all of it)."""
 
     kind: str
     spheres: tuple
@@ -162,25 +162,27 @@ class _Spec:
         return points if self.cast is None else edges.cast_from_light(points, *self.cast)
 
 
-#: Rounds of :func:`_span`, each cutting the interval around an end of a shadow edge in :data:`SECTIONS`: from
+#: Rounds of :func:`_spans`, each cutting the interval around an end of a shadow edge in :data:`SECTIONS`: from
 #: the sketch's chord (a 256th of the circle), four place it to some 1e-12 of the angle.
 SPAN_ROUNDS = 4
 
 
-def _span(spec: _Spec, ends, cast):
-    """``spec`` with the span of the circle it is cast over, where the sketch's points (at the angles ``ends``,
-    ``0`` to ``2 pi``; ``cast``, whether each is cast, one run of them) show one stretch and not all of it: each
-    end found by :data:`SPAN_ROUNDS` rounds that cut the interval between a cast point and one that is not.
+def _spans(spec: _Spec, ends, cast) -> list:
+    """``spec`` as one spec per stretch of the circle that it is cast over, each with its span, where the
+    sketch's points (at the angles ``ends``, ``0`` to ``2 pi``; ``cast``, whether each is cast) show some
+    stretches and not all of it; else ``[spec]``. Each end is found by :data:`SPAN_ROUNDS` rounds that cut
+    the interval between a cast point and one that is not.
 
     A shadow edge ends where the light's rays from the blocker's terminator graze the receiver (its own
-    terminator). The midpoint rule over the whole circle then dropped the node whose arc passed the end,
-    and left out the curve between its last node's arc and the end: up to a node's arc where the jump
-    times the velocity does not vanish (the cast point moves as the square root of the angle to the end),
-    5 % of a pixel's derivative. Over the span, in ``(1 - cos(phi/2))/2``, the nodes reach both ends and
-    draw together toward them as the square root takes away."""
+    terminator), and where the terminator enters the receiver (the two spheres meet). The midpoint rule
+    over the whole circle then dropped the node whose arc passed an end, and left out the curve between its
+    last node's arc and the end: up to a node's arc where the jump times the velocity does not vanish (at a
+    graze the cast point moves as the square root of the angle to the end), 5 % of a pixel's derivative.
+    Over each span, in ``(1 - cos(phi/2))/2``, the nodes reach both ends and draw together toward them as
+    the square root takes away."""
     change = np.flatnonzero(cast[1:] != cast[:-1])
-    if len(change) != 2:  # every point cast, none, or more than one stretch: the whole circle
-        return spec
+    if len(change) == 0:  # every point cast, or none
+        return [spec]
     cuts = np.arange(1, SECTIONS) / SECTIONS
     lo, hi = ends[change], ends[change + 1]  # per end, the angles around it, cast at lo where cast[change]
     inside = cast[change]
@@ -191,10 +193,11 @@ def _span(spec: _Spec, ends, cast):
         differs = hit != inside[:, None]
         first = np.where(differs.any(axis=1), np.argmax(differs, axis=1), len(cuts))
         lo, hi = lo + (hi - lo) * first / SECTIONS, lo + (hi - lo) * (first + 1) / SECTIONS
-    # the cast side of each end: lo where lo is cast, hi where it is not
-    end = np.where(inside, lo, hi)
-    start, stop = (end[1], end[0]) if inside[0] else (end[0], end[1])
-    return replace(spec, span=(start, stop if stop > start else stop + 2 * math.pi))
+    end = np.where(inside, lo, hi)  # the cast side of each end
+    if inside[0]:  # the first stretch runs from the last end round to the first: start it there
+        end = np.roll(end, 1)
+    start, stop = end[0::2], end[1::2]
+    return [replace(spec, span=(a, b if b > a else b + 2 * math.pi)) for a, b in zip(start, stop)]
 
 
 def _points(specs: list, phi: list):
@@ -215,7 +218,10 @@ def _nodes(specs: list, camera) -> list[Curve]:
     _, ends = edges.midpoint_angles(256)
     points = _points(specs, [ends] * len(specs)).reshape(len(specs), len(ends), 3)
     cast = np.all(np.isfinite(points), axis=2)
-    specs = [_span(spec, ends, cast[k]) if spec.cast is not None else spec for k, spec in enumerate(specs)]
+    spanned = [_spans(spec, ends, cast[k]) if spec.cast is not None else [spec] for k, spec in enumerate(specs)]
+    if any(len(group) != 1 or group[0] is not spec for group, spec in zip(spanned, specs)):  # again, over the spans
+        specs = [each for group in spanned for each in group]
+        points = _points(specs, [ends] * len(specs)).reshape(len(specs), len(ends), 3)
     sketch = edges.project(points.reshape(-1, 3))
     length = np.nansum(edges.arc_weights(sketch.reshape(len(specs), len(ends), 2)), axis=-1) / pixel
     live = [k for k in range(len(specs)) if np.isfinite(length[k]) and length[k] > 0]
@@ -560,9 +566,9 @@ def shade_boundary(found: Boundary, shading: Shading, T64) -> Boundary:
                           np.concatenate([normal for _, _, normal in found.normals] or [np.zeros((0, 2))]),
                           found.side, silhouette)
     corrected = np.concatenate([s for _, s, _, _, _ in found.windows] or [np.zeros((0, 2))])
-    # the correction's rays on either side of their nearest hits (central differences in z, kept where the
+    # the correction's rays on either side of their nearest hits and at them (differences in z, kept where the
     # corrected sphere is the nearest), then the jumps' rays at theirs: one launch where the numerics are one
-    around, nudge = np.concatenate([corrected] * 2), np.repeat([1e-7, -1e-7], len(corrected))
+    around, nudge = np.concatenate([corrected] * 3), np.repeat([1e-7, -1e-7, 0.0], len(corrected))
     if derivative is shading:
         values, z, ids = shading.kernel_at(np.concatenate([around, jumping]), T64,
                                            np.concatenate([nudge, np.zeros(len(jumping))]))
@@ -570,13 +576,13 @@ def shade_boundary(found: Boundary, shading: Shading, T64) -> Boundary:
     else:
         values, z, ids = derivative.kernel_at(around, T64, nudge)
         radiance, _, front = shading.kernel_at(jumping, T64)
-    (plus, minus), zc, idc = np.split(values, 2), z[:len(corrected)], ids[:len(corrected)]
+    (plus, minus, at), zc, idc = np.split(values, 3), z[:len(corrected)], ids[:len(corrected)]
     owner = np.concatenate([np.full(len(s), k) for k, s, *_ in found.windows] or [np.zeros(0, np.int64)])
     mine = idc == owner  # the points where their sphere is the nearest
     step = nudge[:len(corrected)][mine] * zc[mine]
-    plus, minus = plus[mine], minus[mine]
     keeps = np.split(mine, np.cumsum([len(s) for _, s, *_ in found.windows])[:-1])
-    dL = np.split((plus - minus) / (2 * step)[:, None], np.cumsum([keep.sum() for keep in keeps])[:-1])
+    dL = np.split(z_derivative(plus[mine], at[mine], minus[mine], step),
+                  np.cumsum([keep.sum() for keep in keeps])[:-1])
     derivatives = [(k, s[keep], weight[keep], i[keep], j[keep], d)
                    for (k, s, weight, i, j), keep, d in zip(found.windows, keeps, dL)]
     pairs = []
@@ -588,6 +594,28 @@ def shade_boundary(found: Boundary, shading: Shading, T64) -> Boundary:
         jump = np.where((ok & _visible(curve, plus, minus))[:, None], jump, 0.0)
         pairs.append((junction_pairs(curve, jump), jump))
     return replace(found, jumps=pairs, derivatives=derivatives)
+
+
+def z_derivative(plus, at, minus, step):
+    """The radiance's derivative in ``z`` from its values ``(K, 3)`` at ``z + step``, ``z`` and ``z - step``:
+    the central difference, or where the two one-sided differences disagree by more than half their
+    magnitudes, the smaller of them (over the channels).
+
+    The radiance jumps where a point's normal crosses a stripe band's edge or it passes into a shadow;
+    within a step of that (1e-7 of ``z``), the central difference is the jump over twice the step, which a
+    point of the correction's weight carried to its sum (a point a hundred-thousandth of a pixel from a band
+    edge moved a pixel's correction ten times over). The side away from the jump is smooth.
+
+    >>> z_derivative(np.array([[3.0, 0, 0]]), np.array([[2.0, 0, 0]]), np.array([[1.0, 0, 0]]), np.array([1.0]))
+    array([[1., 0., 0.]])
+    >>> z_derivative(np.array([[9.0, 0, 0]]), np.array([[2.0, 0, 0]]), np.array([[1.0, 0, 0]]), np.array([1.0]))
+    array([[1., 0., 0.]])
+    """
+    ahead, behind = plus - at, at - minus
+    size_ahead, size_behind = np.abs(ahead).sum(axis=1), np.abs(behind).sum(axis=1)
+    jumped = np.abs(ahead - behind).sum(axis=1) > (size_ahead + size_behind) / 2
+    one_sided = np.where((size_ahead <= size_behind)[:, None], ahead, behind) / step[:, None]
+    return np.where(jumped[:, None], one_sided, (plus - minus) / (2 * step)[:, None])
 
 
 def _visible(curve: Curve, plus, minus) -> np.ndarray:
@@ -864,8 +892,11 @@ def _lines_across(moved, k: int, planes: list, span: tuple, width: float, longes
     their ``y``, each one's share ``(1/width) dy`` and its row of pixels.
 
     ``[y0, y1]`` is cut at the rows' edges, where the silhouette crosses a column's edge (``Q = 0`` at ``x``
-    that edge, a quadratic in ``y``), and where a kink of the radiance (``planes``, :func:`kinks`) meets the
-    silhouette or is tangent to the lines; on each piece the Gauss-Legendre nodes in ``theta``
+    that edge, a quadratic in ``y``), where a kink of the radiance (``planes``, :func:`kinks`) or the circle
+    where another sphere meets this one meets the silhouette or is tangent to the lines, where the shadow
+    edges cast on this sphere (``shadows``) turn, end or pass a silhouette (:func:`_turns`), and where the
+    silhouette of a sphere whose image meets this one's turns or crosses it (:func:`_crossing_silhouettes`);
+    on each piece the Gauss-Legendre nodes in ``theta``
     (:data:`GAUSS_Y`), ``y = c - h cos(theta)``. At each cut a pixel's part of a line's integral goes as a
     square root of ``y`` (a chord's end, or a kink's crossing, enters or leaves the pixel's piece of the
     line), which ``theta`` takes away.
@@ -881,11 +912,13 @@ def _lines_across(moved, k: int, planes: list, span: tuple, width: float, longes
     with np.errstate(invalid="ignore"):
         crossings = (-cb[:, None] + np.array([-1.0, 1.0]) * np.sqrt(cb * cb - 4 * ca * cc)[:, None]) / (2 * ca)
     middle, _, normal = edges.tangency_circle((0.0, 0.0, 0.0), (A, B, C), r)
+    near = [moved.spheres[j] for j in _seen_near(moved, k, 0.0) if _in_front(moved.spheres[j])]  # images that meet
+    hiding = [_crossing_silhouettes(moved.spheres[k], other, (middle, normal)) for other in near]
+    meets = [edges.intersection_circle((A, B, C), r, other.center, other.radius) for other in near]
+    planes = list(planes) + [(circle[0], circle[2]) for circle in meets if circle is not None]
     meeting = [edges.circles_meet((A, B, C), r, plane, (middle, normal)) for plane in planes]
     tangent = [edges.line_tangencies((A, B, C), r, *plane) for plane in planes]
     y0, y1 = span
-    near = [moved.spheres[j] for j in _seen_near(moved, k, 0.0) if _in_front(moved.spheres[j])]  # images that meet
-    hiding = [_crossing_silhouettes(moved.spheres[k], other, (middle, normal)) for other in near]
     cuts = np.concatenate([[y0, y1], np.arange(m + 1) * width - edge_y, crossings.ravel(), *hiding,
                            *(_turns(curve, near) for curve in shadows),
                            *(p[:, 1] / p[:, 2] for p in meeting), *tangent])

@@ -50,7 +50,8 @@ jumps along a curve (a silhouette passing behind another sphere, a shadow
 edge meeting a silhouette) the rule alone is off by up to a node's arc,
 ``1/K`` with ``K`` nodes, and the place is found by a search that cuts the node's arc in 256
 (:mod:`reference.drjit_backend.boundary`). A shadow edge that ends, where the light's rays graze the
-receiver, runs over the stretch of its circle that is cast, from end to end. The error then falls faster than
+receiver, or where its blocker meets the receiver, runs over each stretch of its circle that is cast,
+from end to end. The error then falls faster than
 ``1/K``: ``tests/test_edges.py`` measures about ``1/K^1.5`` (from 4 to 64
 nodes a pixel, by about 60), and below ``1e-4`` at the default 16.
 """
