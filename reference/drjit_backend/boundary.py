@@ -461,15 +461,20 @@ SECTIONS = 256
 def junction_pairs(curve, jump):
     """The pairs ``(q, q + 1)`` of neighbouring nodes between which the jump itself jumps: where its change is
     above 3 times that over both neighbouring pairs (a smooth but steep jump changes alike over neighbouring
-    pairs) and above ``1e-6`` of the largest jump. Returns the ``q``."""
+    pairs) and above ``1e-6`` of the largest jump; and both pairs around a node whose jump differs from both
+    its neighbours', each change above 3 times that over the pair beyond it (two junctions within a node's
+    arcs: a silhouette's background passing from one sphere to another and back, where a third sphere's
+    silhouette and shadow meet it, a 2 % error in a pixel). Returns the ``q``."""
     steps = np.linalg.norm(np.diff(jump, axis=0), axis=1)
     if len(steps) < 3:
         return np.zeros(0, np.int64)
     neighbours = np.isclose(np.diff(curve.phi), curve.step)
     left = np.concatenate([[0.0], steps[:-1]])
     right = np.concatenate([steps[1:], [0.0]])
-    return np.flatnonzero(neighbours & (steps > 3 * np.maximum(left, right))
-                          & (steps > 1e-6 * np.abs(jump).max()))
+    big = neighbours & (steps > 1e-6 * np.abs(jump).max())
+    single = big & (steps > 3 * np.maximum(left, right))
+    spike = big[:-1] & big[1:] & (steps[:-1] > 3 * left[:-1]) & (steps[1:] > 3 * right[1:])
+    return np.flatnonzero(single | np.concatenate([spike, [False]]) | np.concatenate([[False], spike]))
 
 
 def junctions(shading, found, pairs, side):
