@@ -495,6 +495,19 @@ def pixel_gradient(scene, pixel, field):
     return reference.gradient(scene, lambda image: dr.sum(image * tensor, axis=None).array, [field])[1][field]
 
 
+def assert_pixels_follow_the_edges(scene, field, component, pixels, within, spread, **quadrature):
+    """Each of ``pixels``' gradient (one component of ``field``) within ``within`` of the derivative of its
+    pixel integral by the edge-following reference (:func:`edge_difference`, at ``quadrature``), whose own
+    spread is asked to be under ``spread`` of it."""
+    for pixel in pixels:
+        weights = np.zeros((*scene.camera.resolution, 3))
+        weights[pixel] = 1
+        ref, its_spread = edge_difference(scene, field, component, weights, **quadrature)
+        assert its_spread < spread * abs(ref)
+        ours = pixel_gradient(scene, pixel, field)[component]
+        assert abs(ours / ref - 1) <= within, (pixel, ours, ref)
+
+
 def test_a_junctions_stretch_across_a_pixels_edge_is_shared_by_both_pixels(monkeypatch):
     """Where the jump along a curve jumps (a junction), the stretch between the junction and the arcs' common
     end takes the other node's jump, in each pixel it crosses. Here it crosses a pixel's edge: each of the two
@@ -516,14 +529,8 @@ def test_a_junctions_stretch_across_a_pixels_edge_against_the_edge_following_ref
     """The two pixels of :func:`test_a_junctions_stretch_across_a_pixels_edge_is_shared_by_both_pixels` within
     0.5 % of the derivative of their pixel integrals (edge-following, at twice its default nodes)."""
     near, far, light = STRADDLED
-    scene = scene_of([near, far], [light], samples=16)
-    for pixel in ((10, 11), (11, 11)):
-        weights = np.zeros((24, 24, 3))
-        weights[pixel] = 1
-        ref, spread = edge_difference(scene, "spheres[0].center", 1, weights, rows=24, nodes=12)
-        assert spread < 1e-3 * abs(ref)
-        ours = pixel_gradient(scene, pixel, "spheres[0].center")[1]
-        assert abs(ours / ref - 1) <= 5e-3, (pixel, ours, ref)
+    assert_pixels_follow_the_edges(scene_of([near, far], [light], samples=16), "spheres[0].center", 1,
+                                   ((10, 11), (11, 11)), 5e-3, 1e-3, rows=24, nodes=12)
 
 
 def test_a_shadow_edge_is_cast_from_end_to_end():
@@ -609,13 +616,7 @@ def test_a_terminator_at_the_silhouette_against_the_edge_following_reference():
     the derivative of the pixel integrals (edge-following, at four times its default nodes)."""
     scene = make_scene(list(SHINY[:2]), [SHINY[2]], camera={"resolution": [24, 24], "specular_exponent": 60.0},
                        render={"backend": "drjit", "samples": 64, "shadows": True})
-    for pixel in ((13, 9), (11, 20)):
-        weights = np.zeros((24, 24, 3))
-        weights[pixel] = 1
-        ref, spread = edge_difference(scene, "spheres[0].center", 1, weights, rows=48, nodes=24)
-        assert spread < 1e-4 * abs(ref)
-        ours = pixel_gradient(scene, pixel, "spheres[0].center")[1]
-        assert abs(ours / ref - 1) <= 1e-3, (pixel, ours, ref)
+    assert_pixels_follow_the_edges(scene, "spheres[0].center", 1, ((13, 9), (11, 20)), 1e-3, 1e-4, rows=48, nodes=24)
 
 
 @pytest.mark.parametrize("case", ["shadow across the window", "two silhouettes cross"])
@@ -652,14 +653,8 @@ def test_a_shadow_across_the_window_against_the_edge_following_reference():
     :func:`test_the_silhouette_correction_converges_where_its_window_is_shadowed_or_hidden` at 64^2 samples
     within 1 % of the derivative of their pixel integrals (edge-following, at four times its default nodes)."""
     near, far, light = STRADDLED
-    scene = scene_of([near, far], [light], samples=64)
-    for pixel in ((10, 10), (10, 11)):
-        weights = np.zeros((24, 24, 3))
-        weights[pixel] = 1
-        ref, spread = edge_difference(scene, "spheres[1].center", 0, weights, rows=48, nodes=24)
-        assert spread < 1e-3 * abs(ref)
-        ours = pixel_gradient(scene, pixel, "spheres[1].center")[0]
-        assert abs(ours / ref - 1) <= 1e-2, (pixel, ours, ref)
+    assert_pixels_follow_the_edges(scene_of([near, far], [light], samples=64), "spheres[1].center", 0,
+                                   ((10, 10), (10, 11)), 1e-2, 1e-3, rows=48, nodes=24)
 
 
 def test_the_derivative_in_z_takes_the_smooth_side_of_a_band_edge():
