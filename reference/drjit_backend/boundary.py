@@ -420,9 +420,8 @@ class Shading:
         radiance, z, ids = radiance_at(self.scene, T64, aligned(T64.Float, s[:, 0]), aligned(T64.Float, s[:, 1]),
                                        None if nudge is None else aligned(T64.Float, nudge))
         dr.eval(*radiance, z, ids)
-        ids = ids.numpy().astype(np.int64)
         return (np.stack([c.numpy() for c in radiance], axis=1) * self.scale, z.numpy(),
-                np.where(ids == 0xFFFFFFFF, -1, ids))
+                ids.numpy().view(np.int32))  # 0xFFFFFFFF: -1
 
 
 def jump_points(s, normal, side, silhouette):
@@ -616,11 +615,15 @@ def z_derivative(plus, at, minus, step):
     >>> z_derivative(np.array([[9.0, 0, 0]]), np.array([[2.0, 0, 0]]), np.array([[1.0, 0, 0]]), np.array([1.0]))
     array([[1., 0., 0.]])
     """
+    # channels first, contiguous: NumPy's loops then run along the points, not along three channels
+    plus, at, minus = (np.ascontiguousarray(value.T) for value in (plus, at, minus))
     ahead, behind = plus - at, at - minus
-    size_ahead, size_behind = np.abs(ahead).sum(axis=1), np.abs(behind).sum(axis=1)
-    jumped = np.abs(ahead - behind).sum(axis=1) > (size_ahead + size_behind) / 2
-    one_sided = np.where((size_ahead <= size_behind)[:, None], ahead, behind) / step[:, None]
-    return np.where(jumped[:, None], one_sided, (plus - minus) / (2 * step)[:, None])
+    size_ahead, size_behind = np.abs(ahead).sum(axis=0), np.abs(behind).sum(axis=0)
+    out = (plus - minus) / (2 * step)
+    jumped = np.flatnonzero(np.abs(ahead - behind).sum(axis=0) > (size_ahead + size_behind) / 2)
+    smooth_ahead = size_ahead[jumped] <= size_behind[jumped]
+    out[:, jumped] = np.where(smooth_ahead, ahead[:, jumped], behind[:, jumped]) / step[jumped]
+    return out.T
 
 
 def _visible(curve: Curve, plus, minus) -> np.ndarray:
