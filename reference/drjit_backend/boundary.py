@@ -610,10 +610,10 @@ def z_derivative(plus, at, minus, step):
     point of the correction's weight carried to its sum (a point a hundred-thousandth of a pixel from a band
     edge moved a pixel's correction ten times over). The side away from the jump is smooth.
 
-    >>> z_derivative(np.array([[3.0, 0, 0]]), np.array([[2.0, 0, 0]]), np.array([[1.0, 0, 0]]), np.array([1.0]))
-    array([[1., 0., 0.]])
-    >>> z_derivative(np.array([[9.0, 0, 0]]), np.array([[2.0, 0, 0]]), np.array([[1.0, 0, 0]]), np.array([1.0]))
-    array([[1., 0., 0.]])
+    >>> z_derivative(np.array([[3.0, 0, 0]]), np.array([[2.0, 0, 0]]), np.array([[1.0, 0, 0]]), np.array([1.0])).tolist()
+    [[1.0, 0.0, 0.0]]
+    >>> z_derivative(np.array([[9.0, 0, 0]]), np.array([[2.0, 0, 0]]), np.array([[1.0, 0, 0]]), np.array([1.0])).tolist()
+    [[1.0, 0.0, 0.0]]
     """
     # channels first, contiguous: NumPy's loops then run along the points, not along three channels
     plus, at, minus = (np.ascontiguousarray(value.T) for value in (plus, at, minus))
