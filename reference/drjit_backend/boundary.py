@@ -636,7 +636,7 @@ def _visible(curve: Curve, plus, minus) -> np.ndarray:
     sphere's centre took a gradient of 1e-6 from it); or one side passes a silhouette, where a curve on a
     sphere meets its edge, and the difference is that silhouette's jump, which its own curve carries (a
     terminator's last node a millionth of a pixel inside the silhouette moved one pixel's derivative by
-    16 %). The jump there is 0."""
+    3 %). The jump there is 0."""
     own = curve.spheres[1:] if curve.kind == "shadow" else curve.spheres
     return np.isin(plus, own) & (curve.kind == "silhouette" or np.isin(minus, own))
 
