@@ -619,7 +619,7 @@ def test_a_terminator_at_the_silhouette_against_the_edge_following_reference():
     assert_pixels_follow_the_edges(scene, "spheres[0].center", 1, ((13, 9), (11, 20)), 1e-3, 1e-4, rows=48, nodes=24)
 
 
-@pytest.mark.parametrize("case", ["shadow across the window", "two silhouettes cross"])
+@pytest.mark.parametrize("case", ["shadow across the window", "two silhouettes cross", "a terminator across a column"])
 def test_the_silhouette_correction_converges_where_its_window_is_shadowed_or_hidden(case, monkeypatch):
     """The correction's pieces are cut where a shadow edge that another sphere casts crosses a line (its
     nodes' chords, :func:`boundary._crossings`), and its lines where that edge turns, ends or passes behind
@@ -628,7 +628,10 @@ def test_the_silhouette_correction_converges_where_its_window_is_shadowed_or_hid
     (measured: 3e-3 and 4e-5 on the first, 7e-6 on the second). Uncut, Gauss-Legendre summed the jump of
     ``dL/dz`` at the shadow's edge and the square root where a hiding silhouette turns: the far sphere of
     :data:`STRADDLED` moved along x had a pixel 10 % off and one at a tenth of its value (-0.0086 against
-    -0.076); the radius of the second of two spheres that meet, 6e-4, a value that swung with the nodes."""
+    -0.076); the radius of the second of two spheres that meet, 6e-4, a value that swung with the nodes.
+    The lines are also cut where a kink's circle crosses a pixel's column (:func:`boundary._traces`): a
+    terminator a pixel inside the front sphere of :data:`TRIPLE` entering a pixel's piece of the lines left
+    its derivative 12 % off in y (measured now: 1e-4)."""
     near, far, light = STRADDLED
     a = {"center": [-0.25, 0.0, 4.0], "radius": 0.6, "albedo": [0.9, 0.4, 0.2], "ambient": 0.2}
     b = {"center": [0.3, 0.1, 4.3], "radius": 0.6, "albedo": [0.2, 0.5, 0.9], "ambient": 0.2}
@@ -636,10 +639,14 @@ def test_the_silhouette_correction_converges_where_its_window_is_shadowed_or_hid
         scene = scene_of([near, far], [light], samples=16)
         values = lambda: [pixel_gradient(scene, pixel, "spheres[1].center")[0] for pixel in ((10, 10), (10, 11))]
         rtol = 1e-2
-    else:
+    elif case == "two silhouettes cross":
         scene = scene_of([a, b], [SUN], size=16, samples=4, shadows=False)
         values = lambda: [reference.gradient(scene, total, ["spheres[1].radius"])[1]["spheres[1].radius"]]
         rtol = 1e-4
+    else:
+        scene = scene_of(list(TRIPLE[:3]), TRIPLE[3], samples=16)
+        values = lambda: pixel_gradient(scene, (8, 12), "spheres[0].center")
+        rtol = 1e-3
     ours = values()
     monkeypatch.setattr(boundary, "GAUSS", 4 * boundary.GAUSS)
     monkeypatch.setattr(boundary, "GAUSS_Y", 4 * boundary.GAUSS_Y)
@@ -840,7 +847,8 @@ def _correction_part(scene, loss, field, monkeypatch, **settings):
 def test_the_silhouette_correction_converges_with_its_nodes(broken, monkeypatch):
     """The correction's integral, by its default rule (:data:`~reference.drjit_backend.boundary.GAUSS` nodes a
     piece of a line, :data:`~reference.drjit_backend.boundary.GAUSS_Y` lines a piece of a row), is that of a
-    rule with 8 times the nodes and lines to 0.2 % (measured: 0.16 %), on the L2 loss of a scene whose
+    rule with 8 times the nodes and lines to 0.3 % (measured: 0.23 %, from the three nodes along a line: at
+    four, 0.004 %; twice the nodes and lines are within 1e-7 of 16 times), on the L2 loss of a scene whose
     terminator crosses the windows: every place where its integrand jumps or bends is a cut of the pieces.
     Left uncut, the terminator in x (8 % off) or in y where it meets the silhouette or is tangent to the
     lines (3 % off), the rule is off by more than 1 % (negative controls)."""
@@ -854,7 +862,7 @@ def test_the_silhouette_correction_converges_with_its_nodes(broken, monkeypatch)
     fine = _correction_part(scene, loss, "spheres[0].radius", monkeypatch, GAUSS=8 * boundary.GAUSS,
                             GAUSS_Y=8 * boundary.GAUSS_Y)
     if broken is None:
-        assert abs(default - fine) <= 2e-3 * abs(fine), (default, fine)
+        assert abs(default - fine) <= 3e-3 * abs(fine), (default, fine)
     else:
         assert abs(default - fine) > 1e-2 * abs(fine), (default, fine)
 

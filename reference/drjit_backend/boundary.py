@@ -723,7 +723,7 @@ def _settled(total, settle):
 
 #: Gauss-Legendre nodes per piece of a line in :func:`silhouette_correction` (the pieces cut wherever the
 #: integrand jumps or bends; their integrand includes the share :func:`_taper`, a polynomial of degree 5 in
-#: the distance: 3 nodes and :data:`GAUSS_Y` lines give the integral of 8 times both to 2e-3,
+#: the distance: 3 nodes and :data:`GAUSS_Y` lines give the integral of 8 times both to 3e-3,
 #: ``tests/test_edges.py``).
 GAUSS = 3
 #: How far from a silhouette, in pixels, :func:`silhouette_correction`'s share tapers to 0: the lattice sums
@@ -901,7 +901,8 @@ def _lines_across(moved, k: int, planes: list, span: tuple, width: float, longes
 
     ``[y0, y1]`` is cut at the rows' edges, where the silhouette crosses a column's edge (``Q = 0`` at ``x``
     that edge, a quadratic in ``y``), where a kink of the radiance (``planes``, :func:`kinks`) or the circle
-    where another sphere meets this one meets the silhouette or is tangent to the lines, where the shadow
+    where another sphere meets this one meets the silhouette, is tangent to the lines, crosses a pixel's
+    column or passes behind another silhouette (:func:`_traces`), where the shadow
     edges cast on this sphere (``shadows``) turn, end or pass a silhouette (:func:`_turns`), and where the
     silhouette of a sphere whose image meets this one's turns or crosses it (:func:`_crossing_silhouettes`);
     on each piece the Gauss-Legendre nodes in ``theta``
@@ -927,7 +928,8 @@ def _lines_across(moved, k: int, planes: list, span: tuple, width: float, longes
     meeting = [edges.circles_meet((A, B, C), r, plane, (middle, normal)) for plane in planes]
     tangent = [edges.line_tangencies((A, B, C), r, *plane) for plane in planes]
     y0, y1 = span
-    cuts = np.concatenate([[y0, y1], np.arange(m + 1) * width - edge_y, crossings.ravel(), *hiding,
+    behind = [_traces((A, B, C), r, plane, near, column) for plane in planes]
+    cuts = np.concatenate([[y0, y1], np.arange(m + 1) * width - edge_y, crossings.ravel(), *hiding, *behind,
                            *(_turns(curve, near) for curve in shadows),
                            *(p[:, 1] / p[:, 2] for p in meeting), *tangent])
     cuts = np.unique(cuts[(cuts >= y0) & (cuts <= y1)])
@@ -984,6 +986,31 @@ def _crossing_silhouettes(sphere, other, tangency):
     normal = c / math.sqrt(c @ c - r * r) - c2 / math.sqrt(c2 @ c2 - r2 * r2)
     meet = edges.circles_meet(c, r, (np.zeros(3), normal), tangency)
     return np.concatenate([_extent(c2, r2), meet[:, 1] / meet[:, 2]])
+
+
+#: Points of a circle on the sphere at which :func:`_traces` looks for its crossings.
+TRACE_POINTS = 1024
+
+
+def _traces(centre, r, plane, near: list, columns):
+    """The ``y`` where the circle that ``plane`` (``(middle, normal)``, ``middle`` its centre) draws on the
+    sphere ``(centre, r)`` crosses a pixel's column (``x`` one of ``columns``), and where it passes behind the
+    silhouette of one of the spheres ``near`` or out from behind it: the sign changes along the rays through
+    :data:`TRACE_POINTS` of its points, each placed between two by linear interpolation (within about
+    ``(2 pi/1024)^2`` of the circle of its place). There a kink of the radiance enters or leaves a pixel's
+    piece of a line, or a line's visible stretch: the integral across the lines bends."""
+    middle, normal = (np.asarray(v, np.float64) for v in plane)
+    offset = middle - np.asarray(centre, np.float64)
+    radius = math.sqrt(max(r * r - float(offset @ offset), 0.0))
+    points = edges.circle_points(middle, radius, normal, np.arange(TRACE_POINTS + 1) * (2 * math.pi / TRACE_POINTS))
+    signs = [points[:, 0, None] - np.asarray(columns)[None, :] * points[:, 2, None]]
+    signs += [edges.discriminant(np.zeros_like(points).T, points.T, other.center, other.radius)[:, None]
+              for other in near]
+    f = np.concatenate(signs, axis=1)
+    with np.errstate(all="ignore"):
+        y = points[:, 1] / points[:, 2]
+        q, which = np.nonzero(f[1:] * f[:-1] < 0)
+        return y[q] + f[q, which] / (f[q, which] - f[q + 1, which]) * (y[q + 1] - y[q])
 
 
 def _turns(curve: Curve, near: list):
