@@ -928,7 +928,7 @@ def _lines_across(moved, k: int, planes: list, span: tuple, width: float, longes
     meeting = [edges.circles_meet((A, B, C), r, plane, (middle, normal)) for plane in planes]
     tangent = [edges.line_tangencies((A, B, C), r, *plane) for plane in planes]
     y0, y1 = span
-    behind = [_traces((A, B, C), r, plane, near, column) for plane in planes]
+    behind = [_in_windows((A, B, C), r, *_traces((A, B, C), r, plane, near, column), NEAR * width) for plane in planes]
     cuts = np.concatenate([[y0, y1], np.arange(m + 1) * width - edge_y, crossings.ravel(), *hiding, *behind,
                            *(_turns(curve, near) for curve in shadows),
                            *(p[:, 1] / p[:, 2] for p in meeting), *tangent])
@@ -988,29 +988,51 @@ def _crossing_silhouettes(sphere, other, tangency):
     return np.concatenate([_extent(c2, r2), meet[:, 1] / meet[:, 2]])
 
 
-#: Points of a circle on the sphere at which :func:`_traces` looks for its crossings.
-TRACE_POINTS = 1024
+#: Points of a circle on the sphere at which :func:`_traces` looks for where it passes behind a silhouette.
+TRACE_POINTS = 256
 
 
 def _traces(centre, r, plane, near: list, columns):
-    """The ``y`` where the circle that ``plane`` (``(middle, normal)``, ``middle`` its centre) draws on the
-    sphere ``(centre, r)`` crosses a pixel's column (``x`` one of ``columns``), and where it passes behind the
-    silhouette of one of the spheres ``near`` or out from behind it: the sign changes along the rays through
-    :data:`TRACE_POINTS` of its points, each placed between two by linear interpolation (within about
-    ``(2 pi/1024)^2`` of the circle of its place). There a kink of the radiance enters or leaves a pixel's
-    piece of a line, or a line's visible stretch: the integral across the lines bends."""
+    """The points ``(x, y)`` where the circle that ``plane`` (``(middle, normal)``, ``middle`` its centre)
+    draws on the sphere ``(centre, r)`` crosses a pixel's column (``x`` one of ``columns``), and where it
+    passes behind the silhouette of one of the spheres ``near`` or out from behind it. There a kink of the
+    radiance enters or leaves a pixel's piece of a line, or a line's visible stretch, and the integral across
+    the lines bends.
+
+    The circle is ``p = m + u cos(phi) + w sin(phi)``; it crosses the plane ``x = c z`` of a column where
+    ``(m_x - c m_z) + (u_x - c u_z) cos(phi) + (w_x - c w_z) sin(phi) = 0``, in closed form. It passes a
+    silhouette where that sphere's discriminant along the ray through ``p`` changes sign: over
+    :data:`TRACE_POINTS` points of the circle, each crossing placed between two by linear interpolation."""
     middle, normal = (np.asarray(v, np.float64) for v in plane)
     offset = middle - np.asarray(centre, np.float64)
     radius = math.sqrt(max(r * r - float(offset @ offset), 0.0))
-    points = edges.circle_points(middle, radius, normal, np.arange(TRACE_POINTS + 1) * (2 * math.pi / TRACE_POINTS))
-    signs = [points[:, 0, None] - np.asarray(columns)[None, :] * points[:, 2, None]]
-    signs += [edges.discriminant(np.zeros_like(points).T, points.T, other.center, other.radius)[:, None]
-              for other in near]
-    f = np.concatenate(signs, axis=1)
+    u, w = edges.circle_points(middle, radius, normal, np.array([0.0, math.pi / 2])) - middle
+    columns = np.asarray(columns, np.float64)
+    a, b, c = (v[0] - columns * v[2] for v in (middle, u, w))
     with np.errstate(all="ignore"):
-        y = points[:, 1] / points[:, 2]
+        turn = np.arccos(-a / np.hypot(b, c))
+        phi = (np.arctan2(c, b)[:, None] + np.array([-1.0, 1.0]) * turn[:, None]).ravel()
+    phi = phi[np.isfinite(phi)]
+    crossing = np.zeros((0, 3))
+    if len(near):
+        points = edges.circle_points(middle, radius, normal, np.arange(TRACE_POINTS + 1) * (2 * math.pi / TRACE_POINTS))
+        f = np.stack([edges.discriminant(np.zeros_like(points).T, points.T, other.center, other.radius)
+                      for other in near], axis=1)
         q, which = np.nonzero(f[1:] * f[:-1] < 0)
-        return y[q] + f[q, which] / (f[q, which] - f[q + 1, which]) * (y[q + 1] - y[q])
+        t = (f[q, which] / (f[q, which] - f[q + 1, which]))[:, None]
+        crossing = points[q] + t * (points[q + 1] - points[q])
+    points = np.concatenate([edges.circle_points(middle, radius, normal, phi), crossing])
+    with np.errstate(all="ignore"):
+        return points[:, 0] / points[:, 2], points[:, 1] / points[:, 2]
+
+
+def _in_windows(centre, r, x, y, reach: float):
+    """The ``y`` of the points ``(x, y)`` that lie in the correction's windows of the sphere ``(centre, r)``:
+    on its chord along their line, within ``reach`` of one of its ends."""
+    middle, half = _chord(centre, r, y)
+    with np.errstate(invalid="ignore"):
+        depth = half - np.abs(x - middle)
+        return y[(depth >= 0) & (depth <= reach)]
 
 
 def _turns(curve: Curve, near: list):
