@@ -495,6 +495,15 @@ def pixel_gradient(scene, pixel, field):
     return reference.gradient(scene, lambda image: dr.sum(image * tensor, axis=None).array, [field])[1][field]
 
 
+def default_and_finer(monkeypatch, values, factor, *settings):
+    """``values()`` by the boundary term's default quadrature, and again with each of ``settings`` (names in
+    :mod:`reference.drjit_backend.boundary`) ``factor`` times as large."""
+    ours = values()
+    for name in settings:
+        monkeypatch.setattr(boundary, name, factor * getattr(boundary, name))
+    return ours, values()
+
+
 def assert_pixels_follow_the_edges(scene, field, component, pixels, within, spread, **quadrature):
     """Each of ``pixels``' gradient (one component of ``field``) within ``within`` of the derivative of its
     pixel integral by the edge-following reference (:func:`edge_difference`, at ``quadrature``), whose own
@@ -516,11 +525,9 @@ def test_a_junctions_stretch_across_a_pixels_edge_is_shared_by_both_pixels(monke
     other (0.0835 against 0.1160)."""
     near, far, light = STRADDLED
     scene = scene_of([near, far], [light], samples=16)
-    pixels = ((10, 11), (11, 11))
-    ours = [pixel_gradient(scene, pixel, "spheres[0].center")[1] for pixel in pixels]
-    monkeypatch.setattr(boundary, "NODES_PER_PIXEL", 16 * boundary.NODES_PER_PIXEL)
-    monkeypatch.setattr(boundary, "MIN_NODES", 16 * boundary.MIN_NODES)
-    fine = [pixel_gradient(scene, pixel, "spheres[0].center")[1] for pixel in pixels]
+    ours, fine = default_and_finer(monkeypatch, lambda: [pixel_gradient(scene, pixel, "spheres[0].center")[1]
+                                                         for pixel in ((10, 11), (11, 11))],
+                                   16, "NODES_PER_PIXEL", "MIN_NODES")
     assert min(abs(value) for value in fine) > 0.1
     np.testing.assert_allclose(ours, fine, rtol=5e-3)
 
@@ -601,10 +608,8 @@ def test_where_a_curve_ends_each_pixel_converges_with_the_nodes(case, monkeypatc
         spans = [curve.points_at.__self__.span for curve in boundary.curves(move_universe(scene), {0}, set())
                  if curve.kind == "shadow"]
         assert len(spans) == 2 and all(0 < b - a < np.pi for a, b in spans)
-    ours = [pixel_gradient(scene, pixel, "spheres[0].center")[1] for pixel in pixels]
-    monkeypatch.setattr(boundary, "NODES_PER_PIXEL", 16 * boundary.NODES_PER_PIXEL)
-    monkeypatch.setattr(boundary, "MIN_NODES", 16 * boundary.MIN_NODES)
-    fine = [pixel_gradient(scene, pixel, "spheres[0].center")[1] for pixel in pixels]
+    ours, fine = default_and_finer(monkeypatch, lambda: [pixel_gradient(scene, pixel, "spheres[0].center")[1]
+                                                         for pixel in pixels], 16, "NODES_PER_PIXEL", "MIN_NODES")
     assert min(abs(value) for value in fine) > 0.1
     np.testing.assert_allclose(ours, fine, rtol=1e-3 if case == "two junctions in a node's arcs" else 1e-4)
 
@@ -647,10 +652,7 @@ def test_the_silhouette_correction_converges_where_its_window_is_shadowed_or_hid
         scene = scene_of(list(TRIPLE[:3]), TRIPLE[3], samples=16)
         values = lambda: pixel_gradient(scene, (8, 12), "spheres[0].center")
         rtol = 1e-3
-    ours = values()
-    monkeypatch.setattr(boundary, "GAUSS", 4 * boundary.GAUSS)
-    monkeypatch.setattr(boundary, "GAUSS_Y", 4 * boundary.GAUSS_Y)
-    fine = values()
+    ours, fine = default_and_finer(monkeypatch, values, 4, "GAUSS", "GAUSS_Y")
     assert min(abs(value) for value in fine) > 0.05
     np.testing.assert_allclose(ours, fine, rtol=rtol)
 

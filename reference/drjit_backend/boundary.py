@@ -183,16 +183,14 @@ def _spans(spec: _Spec, ends, cast) -> list:
     change = np.flatnonzero(cast[1:] != cast[:-1])
     if len(change) == 0:  # every point cast, or none
         return [spec]
-    cuts = np.arange(1, SECTIONS) / SECTIONS
     lo, hi = ends[change], ends[change + 1]  # per end, the angles around it, cast at lo where cast[change]
     inside = cast[change]
+
+    def past(phi):  # the cuts whose being cast differs from lo's
+        return np.all(np.isfinite(spec.points_at(phi.ravel())), axis=1).reshape(phi.shape) != inside[:, None]
+
     for _ in range(SPAN_ROUNDS):
-        phi = lo[:, None] + (hi - lo)[:, None] * cuts
-        hit = np.all(np.isfinite(spec.points_at(phi.ravel())), axis=1).reshape(phi.shape)
-        # the first cut whose being cast differs from lo's (none: the last piece)
-        differs = hit != inside[:, None]
-        first = np.where(differs.any(axis=1), np.argmax(differs, axis=1), len(cuts))
-        lo, hi = lo + (hi - lo) * first / SECTIONS, lo + (hi - lo) * (first + 1) / SECTIONS
+        lo, hi = _narrowed(lo, hi, past)
     end = np.where(inside, lo, hi)  # the cast side of each end
     if inside[0]:  # the first stretch runs from the last end round to the first: start it there
         end = np.roll(end, 1)
@@ -457,6 +455,16 @@ ROUNDS = 1
 SECTIONS = 256
 
 
+def _narrowed(lo, hi, past):
+    """One round of a search that cuts each interval ``[lo, hi]`` in :data:`SECTIONS`: ``past(phi)`` tells,
+    for the cuts' angles ``phi`` (``(P, SECTIONS - 1)``), which lie past the place sought. Returns the piece
+    that holds it, from the last cut before the first one past it (none past: the last piece)."""
+    phi = lo[:, None] + (hi - lo)[:, None] * (np.arange(1, SECTIONS) / SECTIONS)
+    beyond = past(phi)
+    first = np.where(beyond.any(axis=1), np.argmax(beyond, axis=1), phi.shape[1])
+    return lo + (hi - lo) * first / SECTIONS, lo + (hi - lo) * (first + 1) / SECTIONS
+
+
 def junction_pairs(curve, jump):
     """The pairs ``(q, q + 1)`` of neighbouring nodes between which the jump itself jumps: where its change is
     above 3 times that over both neighbouring pairs (a smooth but steep jump changes alike over neighbouring
@@ -490,20 +498,19 @@ def junctions(shading, found, pairs, side):
     normal = np.concatenate([n[q] for q, n, _ in pairs])
     left = np.concatenate([j[q] for q, _, j in pairs])
     right = np.concatenate([j[q + 1] for q, _, j in pairs])
-    cuts = np.arange(1, SECTIONS) / SECTIONS
-    for _ in range(ROUNDS):
-        phi = lo[:, None] + (hi - lo)[:, None] * cuts  # (P, SECTIONS - 1)
+
+    def past(phi):  # (P, SECTIONS - 1): the cuts on the right node's side
         s = np.empty(phi.shape + (2,))
         for c in np.unique(curve_of):
             mine = curve_of == c
-            s[mine] = edges.project(found[c].points_at(phi[mine].ravel())).reshape(-1, len(cuts), 2)
-        s, n = s.reshape(-1, 2), np.repeat(normal, len(cuts), axis=0)
+            s[mine] = edges.project(found[c].points_at(phi[mine].ravel())).reshape(-1, phi.shape[1], 2)
+        s, n = s.reshape(-1, 2), np.repeat(normal, phi.shape[1], axis=0)
         plus, minus = np.split(shading.at(np.concatenate([s + side * n, s - side * n])), 2)
-        here = (plus - minus).reshape(len(lo), len(cuts), 3)
-        to_left = np.linalg.norm(here - left[:, None], axis=2) <= np.linalg.norm(here - right[:, None], axis=2)
-        # the first cut on the right node's side (all on the left's: the last piece)
-        first = np.where(to_left.all(axis=1), len(cuts), np.argmin(to_left, axis=1))
-        lo, hi = lo + (hi - lo) * first / SECTIONS, lo + (hi - lo) * (first + 1) / SECTIONS
+        here = (plus - minus).reshape(phi.shape + (3,))
+        return ~(np.linalg.norm(here - left[:, None], axis=2) <= np.linalg.norm(here - right[:, None], axis=2))
+
+    for _ in range(ROUNDS):
+        lo, hi = _narrowed(lo, hi, past)
     phi = (lo + hi) / 2
     return [phi[curve_of == c] for c in range(len(pairs))]
 
@@ -593,9 +600,9 @@ def shade_boundary(found: Boundary, shading: Shading, T64) -> Boundary:
     ends = np.cumsum([len(curve.s) for curve in curves_])[:-1]
     k = len(silhouette)  # the nearest hit just on either side of each node
     beside = zip(np.split(front[:k], ends), np.split(front[k:2 * k], ends))
-    for curve, (ok, _, _), jump, (plus, minus) in zip(curves_, found.normals,
-                                                      np.split(jumps(radiance, silhouette), ends), beside):
-        jump = np.where((ok & _visible(curve, plus, minus))[:, None], jump, 0.0)
+    for curve, (ok, _, _), jump, (inner, outer) in zip(curves_, found.normals,
+                                                       np.split(jumps(radiance, silhouette), ends), beside):
+        jump = np.where((ok & _visible(curve, inner, outer))[:, None], jump, 0.0)
         pairs.append((junction_pairs(curve, jump), jump))
     return replace(found, jumps=pairs, derivatives=derivatives)
 
@@ -610,9 +617,10 @@ def z_derivative(plus, at, minus, step):
     point of the correction's weight carried to its sum (a point a hundred-thousandth of a pixel from a band
     edge moved a pixel's correction ten times over). The side away from the jump is smooth.
 
-    >>> z_derivative(np.array([[3.0, 0, 0]]), np.array([[2.0, 0, 0]]), np.array([[1.0, 0, 0]]), np.array([1.0])).tolist()
+    >>> at, minus, step = np.array([[2.0, 0, 0]]), np.array([[1.0, 0, 0]]), np.array([1.0])
+    >>> z_derivative(np.array([[3.0, 0, 0]]), at, minus, step).tolist()
     [[1.0, 0.0, 0.0]]
-    >>> z_derivative(np.array([[9.0, 0, 0]]), np.array([[2.0, 0, 0]]), np.array([[1.0, 0, 0]]), np.array([1.0])).tolist()
+    >>> z_derivative(np.array([[9.0, 0, 0]]), at, minus, step).tolist()  # a jump ahead: the side behind
     [[1.0, 0.0, 0.0]]
     """
     # channels first, contiguous: NumPy's loops then run along the points, not along three channels
@@ -680,16 +688,14 @@ def boundary_loss(found: Boundary, values, image_grad: np.ndarray, T64, settle=N
     padded = _padded(image_grad)
     total = T64.Float(0)
     for curve, (ok, norm, _), (q, jump), phi in zip(found.curves, found.normals, found.jumps, found.junctions):
-        i, j, fraction = curve.pieces
         weight = np.linalg.norm(curve.end - curve.start, axis=1)
-        seen = np.einsum("kpc,kp->kc", padded[i, j], fraction)  # the loss's weight of the node's arc
+        seen = _seen(padded, curve.pieces)  # the loss's weight of the node's arc
         coefficient = np.einsum("kc,kc->k", seen, jump) * weight / (norm * area)
         if len(q):
             middle = edges.project(curve.points_at(curve.phi[q] + curve.step / 2))
             junction = edges.project(curve.points_at(phi))
             stretch = np.linalg.norm(middle - junction, axis=1) * np.sign(curve.phi[q] + curve.step / 2 - phi)
-            ii, jj, fraction = edges.pixel_pieces(middle, junction, camera)  # a stretch may cross a pixel's edge
-            g = np.einsum("kpc,kp->kc", padded[ii, jj], fraction)
+            g = _seen(padded, edges.pixel_pieces(middle, junction, camera))  # a stretch may cross a pixel's edge
             np.subtract.at(coefficient, q, np.einsum("kc,kc->k", g, jump[q]) * stretch / (norm[q] * area))
             np.add.at(coefficient, q + 1, np.einsum("kc,kc->k", g, jump[q + 1]) * stretch / (norm[q + 1] * area))
         coefficient = np.where(ok, coefficient, 0.0)
@@ -700,6 +706,14 @@ def boundary_loss(found: Boundary, values, image_grad: np.ndarray, T64, settle=N
         F = FUNCTIONS[curve.kind](sx, sy, values, curve)
         total = _settled(total + dr.sum(aligned(T64.Float, coefficient[used]) * (F - dr.detach(F))), settle)
     return total
+
+
+def _seen(padded, pieces):
+    """The loss's weight of chords cut by the pixels' boxes (``pieces``, from
+    :func:`reference.equations.edges.pixel_pieces`): per chord, ``sum_pieces g_p fraction`` over ``padded``
+    (:func:`_padded`), ``(K, 3)``."""
+    i, j, fraction = pieces
+    return np.einsum("kpc,kp->kc", padded[i, j], fraction)
 
 
 def _padded(image_grad):
@@ -762,10 +776,10 @@ def correction_points(moved, spheres: set, samples: int, shadows: list = ()) -> 
     out = []
     for k in sorted(spheres):
         (A, B, C), r = moved.spheres[k].center, moved.spheres[k].radius
+        if not _in_front(moved.spheres[k]):
+            continue
         D = A * A + B * B + C * C - r * r
         alpha = D - A * A
-        if D <= 0 or alpha <= 0 or C <= 0:
-            continue
 
         lattice = np.flatnonzero(_chord((A, B, C), r, ys)[1] > 0)
         if len(lattice) == 0:
@@ -1018,9 +1032,7 @@ def _traces(centre, r, plane, near: list, columns):
         points = edges.circle_points(middle, radius, normal, np.arange(TRACE_POINTS + 1) * (2 * math.pi / TRACE_POINTS))
         f = np.stack([edges.discriminant(np.zeros_like(points).T, points.T, other.center, other.radius)
                       for other in near], axis=1)
-        q, which = np.nonzero(f[1:] * f[:-1] < 0)
-        t = (f[q, which] / (f[q, which] - f[q + 1, which]))[:, None]
-        crossing = points[q] + t * (points[q + 1] - points[q])
+        crossing = _sign_changes(f, points)
     points = np.concatenate([edges.circle_points(middle, radius, normal, phi), crossing])
     with np.errstate(all="ignore"):
         return points[:, 0] / points[:, 2], points[:, 1] / points[:, 2]
@@ -1047,9 +1059,17 @@ def _turns(curve: Curve, near: list):
     out = [y[turn], y[apart], y[apart + 1], y[[0, -1]]]
     for sphere in near:
         Q = edges.discriminant(*_camera_ray(curve.s[:, 0], curve.s[:, 1]), sphere.center, sphere.radius)
-        cross = np.flatnonzero(Q[1:] * Q[:-1] < 0)
-        out.append(y[cross] + Q[cross] / (Q[cross] - Q[cross + 1]) * (y[cross + 1] - y[cross]))
+        out.append(_sign_changes(Q[:, None], y[:, None])[:, 0])
     return np.concatenate(out)
+
+
+def _sign_changes(f, values):
+    """Where each column of ``f`` (``(K, C)``, along a sequence of ``K`` points) changes sign between two
+    neighbouring points: ``values`` (``(K, ...)``, at the points) there by linear interpolation in ``f``, one
+    row per change."""
+    q, which = np.nonzero(f[1:] * f[:-1] < 0)
+    t = f[q, which] / (f[q, which] - f[q + 1, which])
+    return values[q] + t.reshape((-1,) + (1,) * (values.ndim - 1)) * (values[q + 1] - values[q])
 
 
 def _crossings(y, curve: Curve):
@@ -1075,7 +1095,8 @@ def _crossings(y, curve: Curve):
 def _in_front(sphere) -> bool:
     """Whether the camera is outside ``sphere`` and its centre ahead: its silhouette a closed curve."""
     (A, B, C), r = sphere.center, sphere.radius
-    return C > 0 and A * A + B * B + C * C - r * r > 0 and B * B + C * C - r * r > 0
+    D = A * A + B * B + C * C - r * r
+    return C > 0 and D > 0 and D - A * A > 0  # the last: alpha of :func:`_chord`
 
 
 def _seen_near(moved, k: int, margin: float) -> list:
