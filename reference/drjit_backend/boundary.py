@@ -787,8 +787,9 @@ def correction_points(moved, spheres: set, samples: int, shadows: list = ()) -> 
         y0, y1 = _extent((A, B, C), r)
         planes, lobe = kinks(moved, k), _lobe(moved, k)
         received = [c for c in shadows if c.spheres[1] == k]
+        near = _meeting(moved, k)
         y_lines, share_lines, row_lines = _lines_across(moved, k, planes, (y0, y1), width, (y1 - y0) / 2 * lobe / 2,
-                                                        received)
+                                                        received, near)
         inside = (row_lines >= 0) & (row_lines < m) & (share_lines > 0)
         # the lines: the lattice's (its points, weighted -1/(S^2 sqrt(Q))), then the Gauss-Legendre lines
         # (their exact integrals in x, each weighted its share (1/width) dy)
@@ -818,7 +819,7 @@ def correction_points(moved, spheres: set, samples: int, shadows: list = ()) -> 
         yy, mid, hh, col = y[line], middle[line], half[line], row_of[line]
         ta = np.arccos(np.clip((mid - a) / hh, -1, 1))
         tc = np.arccos(np.clip((mid - c) / hh, -1, 1))
-        cuts = _cuts_along(moved, k, planes, y, middle, half, reach, received)
+        cuts = _cuts_along(moved, k, planes, y, middle, half, received, near)
         # a line's cuts in order (NaN, none, last), each piece's clipped to it: in order too
         inside = cuts[line]
         inside = np.where(np.isnan(inside), tc[:, None], np.clip(inside, ta[:, None], tc[:, None]))
@@ -909,7 +910,7 @@ def _chord(centre, r, y):
 
 
 def _lines_across(moved, k: int, planes: list, span: tuple, width: float, longest: float = math.inf,
-                  shadows: list = ()):
+                  shadows: list = (), near: list = ()):
     """:func:`correction_points`' lines across sphere ``k``'s silhouette, ``span = (y0, y1)`` its bottom and top:
     their ``y``, each one's share ``(1/width) dy`` and its row of pixels.
 
@@ -918,7 +919,8 @@ def _lines_across(moved, k: int, planes: list, span: tuple, width: float, longes
     where another sphere meets this one meets the silhouette, is tangent to the lines, crosses a pixel's
     column or passes behind another silhouette (:func:`_traces`), where the shadow
     edges cast on this sphere (``shadows``) turn, end or pass a silhouette (:func:`_turns`), and where the
-    silhouette of a sphere whose image meets this one's turns or crosses it (:func:`_crossing_silhouettes`);
+    silhouette of a sphere whose image meets this one's (``near``, :func:`_meeting`) turns or crosses it
+    (:func:`_crossing_silhouettes`);
     on each piece the Gauss-Legendre nodes in ``theta``
     (:data:`GAUSS_Y`), ``y = c - h cos(theta)``. At each cut a pixel's part of a line's integral goes as a
     square root of ``y`` (a chord's end, or a kink's crossing, enters or leaves the pixel's piece of the
@@ -935,10 +937,9 @@ def _lines_across(moved, k: int, planes: list, span: tuple, width: float, longes
     with np.errstate(invalid="ignore"):
         crossings = (-cb[:, None] + np.array([-1.0, 1.0]) * np.sqrt(cb * cb - 4 * ca * cc)[:, None]) / (2 * ca)
     middle, _, normal = edges.tangency_circle((0.0, 0.0, 0.0), (A, B, C), r)
-    near = [moved.spheres[j] for j in _seen_near(moved, k, 0.0) if _in_front(moved.spheres[j])]  # images that meet
+    planes = list(planes) + [(circle[0], circle[2]) for other, circle in near if circle is not None and _in_front(other)]
+    near = [other for other, _ in near if _in_front(other)]
     hiding = [_crossing_silhouettes(moved.spheres[k], other, (middle, normal)) for other in near]
-    meets = [edges.intersection_circle((A, B, C), r, other.center, other.radius) for other in near]
-    planes = list(planes) + [(circle[0], circle[2]) for circle in meets if circle is not None]
     meeting = [edges.circles_meet((A, B, C), r, plane, (middle, normal)) for plane in planes]
     tangent = [edges.line_tangencies((A, B, C), r, *plane) for plane in planes]
     y0, y1 = span
@@ -956,19 +957,18 @@ def _lines_across(moved, k: int, planes: list, span: tuple, width: float, longes
     return y, share, np.floor((np.repeat(centre, GAUSS_Y) + edge_y) / width)
 
 
-def _cuts_along(moved, k: int, planes: list, y, middle, half, margin: float, shadows: list = ()):
+def _cuts_along(moved, k: int, planes: list, y, middle, half, shadows: list = (), near: list = ()):
     """Where each line ``y`` of :func:`correction_points` (its chord on sphere ``k`` ``middle +- half``) crosses
     a kink of the radiance (``planes``, :func:`kinks`), the circle where another sphere meets this one, or
-    another sphere's silhouette (where one hides the other; those whose image comes within ``margin``,
-    :func:`_seen_near`): as ``t`` of ``x = middle - half cos(t)``, each line's in order, NaN (none) last."""
+    another sphere's silhouette (where one hides the other; ``near``, :func:`_meeting`: a sphere whose image
+    does not meet this one's crosses no chord), or a shadow edge cast on this one (``shadows``): as ``t`` of
+    ``x = middle - half cos(t)``, each line's in order, NaN (none) last."""
     (A, B, C), r = moved.spheres[k].center, moved.spheres[k].radius
     crossing = [edges.line_crossings(y, (A, B, C), r, *plane) for plane in planes]
-    for other in _seen_near(moved, k, margin):
-        (Ao, Bo, Co), ro = moved.spheres[other].center, moved.spheres[other].radius
-        circle = edges.intersection_circle((A, B, C), r, (Ao, Bo, Co), ro)
+    for other, circle in near:
         if circle is not None:
             crossing.append(edges.line_crossings(y, (A, B, C), r, circle[0], circle[2]))
-        middle_o, half_o = _chord((Ao, Bo, Co), ro, y)
+        middle_o, half_o = _chord(other.center, other.radius, y)
         crossing.append(middle_o[:, None] + np.array([-1.0, 1.0]) * half_o[:, None])
     crossing += [_crossings(y, curve) for curve in shadows]
     if not crossing:
@@ -1099,17 +1099,25 @@ def _in_front(sphere) -> bool:
     return C > 0 and D > 0 and D - A * A > 0  # the last: alpha of :func:`_chord`
 
 
-def _seen_near(moved, k: int, margin: float) -> list:
-    """The spheres other than ``k`` whose image may reach within ``margin`` (in slopes, about an angle) of
-    sphere ``k``'s: the cones from the camera around them overlap, widened by ``margin`` (a sphere around the
-    camera's point, or behind it, always counts)."""
+def _meeting(moved, k: int) -> list:
+    """The spheres other than ``k`` whose image may meet sphere ``k``'s (:func:`_seen_near`), each with the
+    circle where it meets sphere ``k`` (``None`` where they do not meet): ``(sphere, circle)``, computed once
+    for :func:`correction_points`' cuts along and across its lines."""
+    (A, B, C), r = moved.spheres[k].center, moved.spheres[k].radius
+    return [(moved.spheres[j], edges.intersection_circle((A, B, C), r, moved.spheres[j].center,
+                                                         moved.spheres[j].radius)) for j in _seen_near(moved, k)]
+
+
+def _seen_near(moved, k: int) -> list:
+    """The spheres other than ``k`` whose image may meet sphere ``k``'s: the cones from the camera around them
+    overlap (a sphere around the camera's point, or behind it, always counts)."""
     centre = np.array([sphere.center for sphere in moved.spheres], np.float64)
     radius = np.array([sphere.radius for sphere in moved.spheres], np.float64)
     distance = np.linalg.norm(centre, axis=1)
     with np.errstate(all="ignore"):
         half = np.arcsin(np.clip(radius / distance, 0, 1))
         between = np.arccos(np.clip(centre @ centre[k] / (distance * distance[k]), -1, 1))
-    near = (between <= half + half[k] + 2 * margin) | (distance <= radius) | (distance[k] <= radius[k]) \
+    near = (between <= half + half[k]) | (distance <= radius) | (distance[k] <= radius[k]) \
         | (centre[:, 2] <= radius) | ~np.isfinite(between)
     near[k] = False
     return np.flatnonzero(near).tolist()
