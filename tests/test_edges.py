@@ -869,6 +869,45 @@ def test_the_silhouette_correction_converges_with_its_nodes(broken, monkeypatch)
         assert abs(default - fine) > 1e-2 * abs(fine), (default, fine)
 
 
+
+#: A near sphere whose silhouette crosses the far one's where the far one's terminator meets it, within the
+#: correction's windows of the far sphere (a scene of the random probes, its values as drawn).
+PASSING = ({"center": [-0.3621514385033067, -0.1523738645822294, 3.635919604020507], "radius": 0.5067109439343394,
+            "albedo": [0.3, 0.7, 0.5], "ambient": 0.1},
+           {"center": [0.27360102577738515, -0.17539091395251188, 5.82844488527453], "radius": 0.5447846369246061,
+            "albedo": [0.8, 0.6, 0.4], "ambient": 0.1},
+           {"direction": [-0.4939301650044192, -0.8272178410710667, -0.26785002429051724]})
+
+
+@pytest.mark.parametrize("broken", [False, True])
+def test_the_correction_is_cut_where_a_kink_passes_behind_a_silhouette(broken, monkeypatch):
+    """Where the far sphere's terminator passes behind the near sphere's silhouette inside the far sphere's
+    windows, the kink of ``dL/dz`` leaves a line's visible stretch, and a pixel's integral across the lines
+    bends: :func:`boundary._traces` cuts the rows there. The correction's part of one pixel's gradient in the
+    far sphere's centre is that of four times its lines to 1e-4 (measured: 6e-6). Uncut (the traces' passing
+    behind left out, a negative control), it is off by more than 1 % (measured: 4 % in x, 5 % in y: 0.3 % of
+    the pixel's gradient)."""
+    scene = scene_of(list(PASSING[:2]), [PASSING[2]], size=20, samples=4)
+    weights = np.zeros((20, 20, 3))
+    weights[9, 10] = 1
+    tensor = reference.drjit_backend.device.types("float64").Tensor(weights)
+
+    def loss(image):
+        return dr.sum(image * tensor, axis=None).array
+
+    if broken:
+        traces = boundary._traces
+        monkeypatch.setattr(boundary, "_traces", lambda centre, r, plane, near, columns: traces(centre, r, plane, [],
+                                                                                              columns))
+    default = _correction_part(scene, loss, "spheres[1].center", monkeypatch)
+    fine = _correction_part(scene, loss, "spheres[1].center", monkeypatch, GAUSS_Y=4 * boundary.GAUSS_Y)
+    assert np.abs(fine[:2]).min() > 1e-3
+    error = np.abs(default / fine - 1)[:2]
+    if broken:
+        assert error.min() > 1e-2, (default, fine)
+    else:
+        assert error.max() <= 1e-4, (default, fine)
+
 @pytest.mark.slow
 def test_the_gradient_converges_to_the_pixel_integrals_as_the_samples_grow():
     """The interior term is a sum over the render's ``S x S`` points, and its integrand jumps across the
