@@ -877,32 +877,49 @@ PASSING = ({"center": [-0.3621514385033067, -0.1523738645822294, 3.6359196040205
            {"center": [0.27360102577738515, -0.17539091395251188, 5.82844488527453], "radius": 0.5447846369246061,
             "albedo": [0.8, 0.6, 0.4], "ambient": 0.1},
            {"direction": [-0.4939301650044192, -0.8272178410710667, -0.26785002429051724]})
+#: Two spheres that meet, the circle where they meet crossing the second one's silhouette (a scene of the
+#: random probes, its values as drawn).
+MET = ({"center": [-0.25346123382716956, -0.18042277237495025, 4.588558373261279], "radius": 0.595957506280276,
+        "albedo": [0.8, 0.6, 0.4], "ambient": 0.1},
+       {"center": [-0.16350944541631698, -0.2799481143083427, 4.647228246918009], "radius": 0.5510883969711133,
+        "albedo": [0.3, 0.7, 0.5], "ambient": 0.1},
+       {"direction": [-0.4737185939286712, 0.3190725638730789, -0.820843098740376]})
 
 
 @pytest.mark.parametrize("broken", [False, True])
-def test_the_correction_is_cut_where_a_kink_passes_behind_a_silhouette(broken, monkeypatch):
-    """Where the far sphere's terminator passes behind the near sphere's silhouette inside the far sphere's
-    windows, the kink of ``dL/dz`` leaves a line's visible stretch, and a pixel's integral across the lines
-    bends: :func:`boundary._traces` cuts the rows there. The correction's part of one pixel's gradient in the
-    far sphere's centre is that of four times its lines to 1e-4 (measured: 6e-6). Uncut (the traces' passing
-    behind left out, a negative control), it is off by more than 1 % (measured: 4 % in x, 5 % in y: 0.3 % of
-    the pixel's gradient)."""
-    scene = scene_of(list(PASSING[:2]), [PASSING[2]], size=20, samples=4)
+@pytest.mark.parametrize("case", ["a kink passes behind a silhouette", "two spheres meet"])
+def test_the_corrections_rows_are_cut_where_its_integrand_bends_across_them(case, broken, monkeypatch):
+    """Cuts of the correction's rows (:func:`boundary._lines_across`) that no other test asks for. Where the
+    far sphere of :data:`PASSING`'s terminator passes behind the near sphere's silhouette inside the far
+    sphere's windows, the kink of ``dL/dz`` leaves a line's visible stretch (:func:`boundary._traces`); where
+    the circle on which the spheres of :data:`MET` meet crosses the second's silhouette, is tangent to the
+    lines or crosses a column, the kink there moves in or out of a pixel's piece of a line. Across the lines
+    a pixel's integral bends there. The correction's part of one pixel's gradient in the far (second)
+    sphere's centre is that of four times its lines to 1e-4 (measured: 6e-6 and 4e-6). Uncut (the traces'
+    passing behind, or the meeting circle among the rows' kinks, left out: negative controls), it is off by
+    more than 1 % (measured: 4 to 5 %, and 2 to 4 %; 0.3 % and 0.1 % of the pixel's gradient)."""
+    spheres, light, pixel, components = ((PASSING, PASSING[2], (9, 10), slice(0, 2)) if case.startswith("a kink")
+                                         else (MET, MET[2], (10, 7), slice(0, 3)))
+    scene = scene_of(list(spheres[:2]), [light], size=20, samples=4)
     weights = np.zeros((20, 20, 3))
-    weights[9, 10] = 1
+    weights[pixel] = 1
     tensor = reference.drjit_backend.device.types("float64").Tensor(weights)
 
     def loss(image):
         return dr.sum(image * tensor, axis=None).array
 
-    if broken:
+    if broken and case.startswith("a kink"):
         traces = boundary._traces
         monkeypatch.setattr(boundary, "_traces", lambda centre, r, plane, near, columns: traces(centre, r, plane, [],
                                                                                               columns))
+    elif broken:
+        lines = boundary._lines_across
+        monkeypatch.setattr(boundary, "_lines_across", lambda *args: lines(
+            *args[:-1], [(other, None) for other, _ in args[-1]]))
     default = _correction_part(scene, loss, "spheres[1].center", monkeypatch)
     fine = _correction_part(scene, loss, "spheres[1].center", monkeypatch, GAUSS_Y=4 * boundary.GAUSS_Y)
-    assert np.abs(fine[:2]).min() > 1e-3
-    error = np.abs(default / fine - 1)[:2]
+    assert np.abs(fine[components]).min() > 1e-3
+    error = np.abs(default / fine - 1)[components]
     if broken:
         assert error.min() > 1e-2, (default, fine)
     else:
