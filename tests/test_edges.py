@@ -669,10 +669,10 @@ def test_a_shadow_across_the_window_against_the_edge_following_reference():
 def test_the_derivative_in_z_takes_the_smooth_side_of_a_band_edge():
     """The correction's derivative of the radiance in ``z`` at points on a stripe band's edge: their central
     difference (1e-7 of the depth either side) straddles the edge, where the albedo jumps, and is the jump
-    over twice the step, some 10^6; :func:`boundary.z_derivative` takes the one-sided difference on the smooth
-    side, within 1e-3 of the derivative a hundredth of a degree inside the band. (A point a
-    hundred-thousandth of a pixel from an edge, among a window's Gauss nodes, moved one pixel's correction
-    ten times over.)"""
+    over twice the step, some 10^6; :func:`boundary.z_derivative` (in the kernel,
+    :meth:`boundary.Shading.kernel_derivatives`) takes the one-sided difference on the smooth side, within 1e-3
+    of the derivative a hundredth of a degree inside the band. (A point a hundred-thousandth of a pixel from
+    an edge, among a window's Gauss nodes, moved one pixel's correction ten times over.)"""
     from reference.camera import move_universe
     from reference.drjit_backend.device import types
 
@@ -686,10 +686,11 @@ def test_the_derivative_in_z_takes_the_smooth_side_of_a_band_edge():
         x = np.linspace(-0.3, 0.3, 7)
         point = np.stack([x, np.full(7, u), 4.0 - np.sqrt(1 - x * x - u * u)], axis=1)
         s = point[:, :2] / point[:, 2:]
+        if not central:
+            return shading.kernel_derivatives(s, np.zeros((0, 2)), T64)[0]
         radiance, z, _ = shading.kernel_at(np.concatenate([s] * 3), T64, np.repeat([1e-7, -1e-7, 0.0], 7))
-        plus, minus, at = np.split(radiance, 3)
-        step = 1e-7 * z[:7]
-        return (plus - minus) / (2 * step)[:, None] if central else boundary.z_derivative(plus, at, minus, step)
+        plus, minus, _ = np.split(radiance, 3)
+        return (plus - minus) / (2e-7 * z[:7])[:, None]
 
     edge = 0.5  # n.axis at a band's end
     central, ours = derivative(edge, central=True), derivative(edge)

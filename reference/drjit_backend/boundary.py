@@ -31,6 +31,7 @@ import numpy as np
 from .. import camera as camera_rays
 from .. import dynamic_range
 from ..equations import edges, hit
+from ..equations.ops import NUMPY
 from ..equations.vectors import dot
 from ..albedo import Stripes
 from ..numerics import numerics_for
@@ -421,6 +422,41 @@ class Shading:
         return (np.stack([c.numpy() for c in radiance], axis=1) * self.scale, z.numpy(),
                 ids.numpy().view(np.int32))  # 0xFFFFFFFF: -1
 
+    def kernel_derivatives(self, corrected, jumping, T64):
+        """The radiance's derivative in ``z`` at the rays ``corrected`` (:func:`z_derivative` of the kernel's
+        shading at ``z + NUDGE z``, ``z - NUDGE z`` and ``z``, ``z`` their nearest hits'), and :meth:`kernel_at`
+        at the rays ``jumping``: one launch of the shading for the four sets of rays, and one of the
+        differences, which returns to the host the derivatives alone. Returns per set the derivatives, or the
+        radiance, ``(K, 3)``, and the nearest sphere (-1 for none)."""
+        n, count = len(corrected), len(jumping)
+        if n + count == 0:
+            return np.zeros((0, 3)), np.zeros(0, np.int32), np.zeros((0, 3)), np.zeros(0, np.int32)
+        s = np.concatenate([corrected, jumping])
+        sx, sy = aligned(T64.Float, s[:, 0]), aligned(T64.Float, s[:, 1])
+        lane, width = dr.arange(T64.UInt, 3 * n + count), dr.opaque(T64.UInt, n)  # opaque: one kernel
+        ray = dr.select(lane < width, lane, dr.select(lane < 2 * width, lane - width, lane - 2 * width))
+        nudge = dr.select(lane < width, T64.Float(NUDGE), dr.select(lane < 2 * width, T64.Float(-NUDGE), T64.Float(0)))
+        radiance, z, ids = radiance_at(self.scene, T64, dr.gather(T64.Float, sx, ray), dr.gather(T64.Float, sy, ray),
+                                       nudge)
+        dr.eval(*radiance, z, ids)
+        scale = dr.opaque(T64.Float, self.scale)
+
+        def lanes(first, size):  # the scaled radiance at ``size`` lanes from ``first``, and their hits
+            index = dr.arange(T64.UInt, size) + first
+            return [dr.gather(T64.Float, c, index) * scale for c in radiance], dr.gather(T64.UInt, ids, index), index
+
+        out = []
+        if n:
+            (plus, near, index), (minus, _, _), (at, _, _) = (lanes(first, n) for first in (0, width, 2 * width))
+            out.append((z_derivative(plus, at, minus, NUDGE * dr.gather(T64.Float, z, index), DRJIT), near))
+        if count:
+            out.append(lanes(3 * width, count)[:2])
+        dr.eval(*(v for values, near in out for v in (*values, near)))
+        out = [(np.stack([c.numpy() for c in values], axis=1), near.numpy().view(np.int32))  # 0xFFFFFFFF: -1
+               for values, near in out]
+        empty = (np.zeros((0, 3)), np.zeros(0, np.int32))
+        return (*(out[0] if n else empty), *(out[-1] if count else empty))
+
 
 def jump_points(s, normal, side, silhouette):
     """The rays whose radiance gives the jump across a curve at its points ``s`` (:func:`jumps`): ``side``
@@ -567,8 +603,9 @@ def boundary_points(moved, fixed, T64, spheres: set, lights: set, samples: int) 
 
 def shade_boundary(found: Boundary, shading: Shading, T64) -> Boundary:
     """``found`` with the radiance its points need: the jumps along every curve, and the radiance's derivative
-    in ``z`` at the correction's points, by the kernel's nearest hits and shading (:meth:`Shading.kernel_at`),
-    in one launch where ``shading``'s numerics are the report's (the correction's)."""
+    in ``z`` at the correction's points, by the kernel's nearest hits and shading
+    (:meth:`Shading.kernel_derivatives`), in one launch where ``shading``'s numerics are the report's (the
+    correction's)."""
     derivative = shading if shading.scene.render.numerics == "report" else Shading(found.moved, "report")
     curves_ = found.curves
     silhouette = np.concatenate([np.full(len(curve.s), curve.kind == "silhouette") for curve in curves_]
@@ -577,23 +614,17 @@ def shade_boundary(found: Boundary, shading: Shading, T64) -> Boundary:
                           np.concatenate([normal for _, _, normal in found.normals] or [np.zeros((0, 2))]),
                           found.side, silhouette)
     corrected = np.concatenate([s for _, s, _, _, _ in found.windows] or [np.zeros((0, 2))])
-    # the correction's rays on either side of their nearest hits and at them (differences in z, kept where the
-    # corrected sphere is the nearest), then the jumps' rays at theirs: one launch where the numerics are one
-    around, nudge = np.concatenate([corrected] * 3), np.repeat([1e-7, -1e-7, 0.0], len(corrected))
+    # the derivatives in z at the correction's rays (kept where the corrected sphere is the nearest), and the
+    # radiance at the jumps' rays: one launch where the numerics are one
     if derivative is shading:
-        values, z, ids = shading.kernel_at(np.concatenate([around, jumping]), T64,
-                                           np.concatenate([nudge, np.zeros(len(jumping))]))
-        values, radiance, front = values[:len(around)], values[len(around):], ids[len(around):]
+        dL, idc, radiance, front = shading.kernel_derivatives(corrected, jumping, T64)
     else:
-        values, z, ids = derivative.kernel_at(around, T64, nudge)
+        dL, idc, _, _ = derivative.kernel_derivatives(corrected, np.zeros((0, 2)), T64)
         radiance, _, front = shading.kernel_at(jumping, T64)
-    (plus, minus, at), zc, idc = np.split(values, 3), z[:len(corrected)], ids[:len(corrected)]
     owner = np.concatenate([np.full(len(s), k) for k, s, *_ in found.windows] or [np.zeros(0, np.int64)])
     mine = idc == owner  # the points where their sphere is the nearest
-    step = nudge[:len(corrected)][mine] * zc[mine]
     keeps = np.split(mine, np.cumsum([len(s) for _, s, *_ in found.windows])[:-1])
-    dL = np.split(z_derivative(plus[mine], at[mine], minus[mine], step),
-                  np.cumsum([keep.sum() for keep in keeps])[:-1])
+    dL = np.split(dL[mine], np.cumsum([keep.sum() for keep in keeps])[:-1])
     derivatives = [(k, s[keep], weight[keep], i[keep], j[keep], d)
                    for (k, s, weight, i, j), keep, d in zip(found.windows, keeps, dL)]
     pairs = []
@@ -607,31 +638,36 @@ def shade_boundary(found: Boundary, shading: Shading, T64) -> Boundary:
     return replace(found, jumps=pairs, derivatives=derivatives)
 
 
-def z_derivative(plus, at, minus, step):
-    """The radiance's derivative in ``z`` from its values ``(K, 3)`` at ``z + step``, ``z`` and ``z - step``:
-    the central difference, or where the two one-sided differences disagree by more than half their
-    magnitudes, the smaller of them (over the channels).
+#: The correction's step in ``z`` for the radiance's derivative there (:func:`z_derivative`), in ``z``.
+NUDGE = 1e-7
+
+
+def z_derivative(plus, at, minus, step, ops=NUMPY):
+    """The radiance's derivative in ``z`` from its values at ``z + step``, ``z`` and ``z - step`` (each a tuple
+    of the channels ``(r, g, b)``): the central difference, or where the two one-sided differences disagree
+    by more than half their magnitudes (summed over the channels), the smaller of them. ``ops``: NumPy's or
+    Dr.Jit's (the kernel's, :meth:`Shading.kernel_derivatives`).
 
     The radiance jumps where a point's normal crosses a stripe band's edge or it passes into a shadow;
     within a step of that (1e-7 of ``z``), the central difference is the jump over twice the step, which a
     point of the correction's weight carried to its sum (a point a hundred-thousandth of a pixel from a band
     edge moved a pixel's correction ten times over). The side away from the jump is smooth.
 
-    >>> at, minus, step = np.array([[2.0, 0, 0]]), np.array([[1.0, 0, 0]]), np.array([1.0])
-    >>> z_derivative(np.array([[3.0, 0, 0]]), at, minus, step).tolist()
-    [[1.0, 0.0, 0.0]]
-    >>> z_derivative(np.array([[9.0, 0, 0]]), at, minus, step).tolist()  # a jump ahead: the side behind
-    [[1.0, 0.0, 0.0]]
+    >>> at, minus, step = np.array([2.0]), np.array([1.0]), np.array([1.0])
+    >>> z_derivative((np.array([3.0]), at, at), (at, at, at), (minus, at, at), step)[0].tolist()
+    [1.0]
+    >>> z_derivative((np.array([9.0]), at, at), (at, at, at), (minus, at, at), step)[0].tolist()  # a jump ahead
+    [1.0]
     """
-    # channels first, contiguous: NumPy's loops then run along the points, not along three channels
-    plus, at, minus = (np.ascontiguousarray(value.T) for value in (plus, at, minus))
-    ahead, behind = plus - at, at - minus
-    size_ahead, size_behind = np.abs(ahead).sum(axis=0), np.abs(behind).sum(axis=0)
-    out = (plus - minus) / (2 * step)
-    jumped = np.flatnonzero(np.abs(ahead - behind).sum(axis=0) > (size_ahead + size_behind) / 2)
-    smooth_ahead = size_ahead[jumped] <= size_behind[jumped]
-    out[:, jumped] = np.where(smooth_ahead, ahead[:, jumped], behind[:, jumped]) / step[jumped]
-    return out.T
+    ahead = [p - a for p, a in zip(plus, at)]
+    behind = [a - m for a, m in zip(at, minus)]
+    size_ahead = ops.abs(ahead[0]) + ops.abs(ahead[1]) + ops.abs(ahead[2])
+    size_behind = ops.abs(behind[0]) + ops.abs(behind[1]) + ops.abs(behind[2])
+    apart = [ops.abs(a - b) for a, b in zip(ahead, behind)]
+    jumped = apart[0] + apart[1] + apart[2] > (size_ahead + size_behind) / 2
+    smooth_ahead = size_ahead <= size_behind
+    return tuple(ops.where(jumped, ops.where(smooth_ahead, a, b) / step, (p - m) / (2 * step))
+                 for a, b, p, m in zip(ahead, behind, plus, minus))
 
 
 def _visible(curve: Curve, plus, minus) -> np.ndarray:
@@ -937,7 +973,8 @@ def _lines_across(moved, k: int, planes: list, span: tuple, width: float, longes
     with np.errstate(invalid="ignore"):
         crossings = (-cb[:, None] + np.array([-1.0, 1.0]) * np.sqrt(cb * cb - 4 * ca * cc)[:, None]) / (2 * ca)
     middle, _, normal = edges.tangency_circle((0.0, 0.0, 0.0), (A, B, C), r)
-    planes = list(planes) + [(circle[0], circle[2]) for other, circle in near if circle is not None and _in_front(other)]
+    planes = list(planes) + [(circle[0], circle[2]) for other, circle in near
+                             if circle is not None and _in_front(other)]
     near = [other for other, _ in near if _in_front(other)]
     hiding = [_crossing_silhouettes(moved.spheres[k], other, (middle, normal)) for other in near]
     meeting = [edges.circles_meet((A, B, C), r, plane, (middle, normal)) for plane in planes]
