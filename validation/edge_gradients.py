@@ -384,7 +384,8 @@ def _cell(value, fd):
 #: What each of :data:`STAGES` does, for the table's sentence.
 STAGE_WORDS = {"boundary_points": "the curves, their normals and the correction's points (while the interior term's "
                                   "kernels run)",
-               "shade_boundary": "their shading (one launch)", "place_junctions": "the junctions",
+               "shade_boundary": "their shading and the derivatives in z (two launches)",
+               "place_junctions": "the junctions",
                "boundary_loss": "the curves' coefficients and reverse passes",
                "silhouette_correction": "the silhouette correction's"}
 
