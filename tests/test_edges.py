@@ -580,8 +580,28 @@ TRIPLE = ({"center": [0.19274336796515235, 0.3158171113360575, 4.688813515585713
            {"direction": [-0.47394654254293295, -0.2656471895237186, -0.8395273941389582]}])
 
 
+#: Three spheres under two lights, the first meeting the third: along the first one's silhouette its
+#: background is the third sphere near that one's own silhouette for two nodes, between two junctions (a scene
+#: of the random probes, its values as drawn).
+NARROWED = ([{"center": [-0.1935095401817816, -0.0753834177430951, 5.453775922216633], "radius": 0.3649268499142267,
+              "albedo": [0.80010557148974, 0.3141316897497458, 0.43657336427614213], "ambient": 0.1},
+             {"center": [0.4996103050312083, 0.1016215133113646, 4.829312027853079], "radius": 0.5862286967771462,
+              "albedo": [0.2136234775623409, 0.7581795100388002, 0.8305286319171796], "ambient": 0.1,
+              "specular": 0.308475938388426},
+             {"center": [-0.5772619560402892, -0.2856992783451204, 5.709698799650159], "radius": 0.4205121351610717,
+              "albedo": [0.8840081335713046, 0.3936375794880176, 0.6784570857649256], "ambient": 0.1,
+              "specular": 0.2879357305836676}],
+            [{"direction": [0.9026914433566569, 0.38849270214023524, -0.18499075240253002]},
+             {"direction": [0.6013648030673046, 0.4704309079721748, -0.6457980601211939]}])
+
+
+def narrowed_scene():
+    return make_scene(*NARROWED, camera={"resolution": [20, 20], "specular_exponent": 20.0},
+                      render={"backend": "drjit", "samples": 4, "shadows": True})
+
+
 @pytest.mark.parametrize("case", ["shadow edge's end", "two stretches of a shadow", "terminator at the silhouette",
-                                  "two junctions in a node's arcs"])
+                                  "two junctions in a node's arcs", "a feature a few nodes wide"])
 def test_where_a_curve_ends_each_pixel_converges_with_the_nodes(case, monkeypatch):
     """A pixel's derivative where a curve ends, within 1e-4 of the quadrature at 16 times the nodes (1e-3 where
     two junctions meet: measured, 2.7e-4).
@@ -593,12 +613,16 @@ def test_where_a_curve_ends_each_pixel_converges_with_the_nodes(case, monkeypatc
     A terminator that meets a specular sphere's silhouette (:data:`SHINY`, its exponent 60): its last node
     lay a millionth of a pixel inside the silhouette, and its jump was the silhouette's, 3 % of the pixel.
     A silhouette whose background is another sphere for less than a node's arcs (:data:`TRIPLE`): one node
-    alone saw it, its jump unlike either neighbour's, and neither junction was found (1.9 % of the pixel)."""
+    alone saw it, its jump unlike either neighbour's, and neither junction was found (1.9 % of the pixel).
+    A silhouette whose background is, for two nodes, a sphere near its own silhouette (:data:`NARROWED`):
+    the jump changed steeply over three pairs, none 3 times either neighbour's, and neither junction was
+    found (1 % of the pixel; now 7e-5, within 2e-4)."""
     near, far, light = STRADDLED
     scene, pixels = {
         "shadow edge's end": (scene_of([near, far], [light], samples=16), [(10, 9)]),
         "two stretches of a shadow": (scene_of(list(MEETING[:2]), [MEETING[2]], samples=16), [(7, 7)]),
         "two junctions in a node's arcs": (scene_of(list(TRIPLE[:3]), TRIPLE[3], samples=16), [(12, 11)]),
+        "a feature a few nodes wide": (narrowed_scene(), [(11, 10)]),
         "terminator at the silhouette": (make_scene(
             list(SHINY[:2]), [SHINY[2]], camera={"resolution": [24, 24], "specular_exponent": 60.0},
             render={"backend": "drjit", "samples": 16, "shadows": True}), [(13, 9), (11, 20)])}[case]
@@ -611,7 +635,20 @@ def test_where_a_curve_ends_each_pixel_converges_with_the_nodes(case, monkeypatc
     ours, fine = default_and_finer(monkeypatch, lambda: [pixel_gradient(scene, pixel, "spheres[0].center")[1]
                                                          for pixel in pixels], 16, "NODES_PER_PIXEL", "MIN_NODES")
     assert min(abs(value) for value in fine) > 0.1
-    np.testing.assert_allclose(ours, fine, rtol=1e-3 if case == "two junctions in a node's arcs" else 1e-4)
+    np.testing.assert_allclose(ours, fine, rtol={"two junctions in a node's arcs": 1e-3,
+                                                 "a feature a few nodes wide": 2e-4}.get(case, 1e-4))
+
+
+def test_a_run_of_steep_pairs_is_taken_whole(monkeypatch):
+    """The junctions at either end of a feature a few nodes wide (:data:`NARROWED`) are found only as a run
+    (:data:`boundary.NARROW`): with runs of two pairs at most (a negative control), the pixel of
+    :func:`test_where_a_curve_ends_each_pixel_converges_with_the_nodes` is off by more than 0.5 % of 16 times
+    the nodes (measured: 1 %)."""
+    scene = narrowed_scene()
+    monkeypatch.setattr(boundary, "NARROW", 2)
+    ours, fine = default_and_finer(monkeypatch, lambda: pixel_gradient(scene, (11, 10), "spheres[0].center")[1], 16,
+                                   "NODES_PER_PIXEL", "MIN_NODES")
+    assert abs(ours / fine - 1) > 5e-3, (ours, fine)
 
 
 @pytest.mark.slow

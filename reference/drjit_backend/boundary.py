@@ -507,7 +507,11 @@ def junction_pairs(curve, jump):
     pairs) and above ``1e-6`` of the largest jump; and both pairs around a node whose jump differs from both
     its neighbours', each change above 3 times that over the pair beyond it (two junctions within a node's
     arcs: a silhouette's background passing from one sphere to another and back, where a third sphere's
-    silhouette and shadow meet it, a 2 % error in a pixel). Returns the ``q``."""
+    silhouette and shadow meet it, a 2 % error in a pixel); and every pair of a run of up to
+    :data:`NARROW` neighbouring pairs, each change above 3 times those over the pairs just outside the run
+    (a feature a few nodes wide between two junctions: where a silhouette's background is, for two nodes,
+    a sphere that meets it, whose radiance turns as the square root of the distance to its own silhouette,
+    a 1 % error in a pixel). Returns the ``q``."""
     steps = np.linalg.norm(np.diff(jump, axis=0), axis=1)
     if len(steps) < 3:
         return np.zeros(0, np.int64)
@@ -517,7 +521,19 @@ def junction_pairs(curve, jump):
     big = neighbours & (steps > 1e-6 * np.abs(jump).max())
     single = big & (steps > 3 * np.maximum(left, right))
     spike = big[:-1] & big[1:] & (steps[:-1] > 3 * left[:-1]) & (steps[1:] > 3 * right[1:])
-    return np.flatnonzero(single | np.concatenate([spike, [False]]) | np.concatenate([[False], spike]))
+    found = single | np.concatenate([spike, [False]]) | np.concatenate([[False], spike])
+    for size in range(3, min(NARROW, len(steps)) + 1):  # the runs of ``size`` pairs from each q
+        count = len(steps) - size + 1
+        run = np.stack([steps[start:start + count] for start in range(size)])
+        runs = np.all(np.stack([big[start:start + count] for start in range(size)]), axis=0) & (
+            run.min(axis=0) > 3 * np.maximum(left[:count], right[size - 1:]))
+        for start in range(size):
+            found[start:start + count] |= runs
+    return np.flatnonzero(found)
+
+
+#: The longest run of neighbouring pairs that :func:`junction_pairs` takes whole.
+NARROW = 4
 
 
 def junctions(shading, found, pairs, side):
@@ -584,12 +600,19 @@ def boundary_points(moved, fixed, T64, spheres: set, lights: set, samples: int) 
     gradients."""
     side = SIDE * math.sqrt(edges.pixel_area(moved.camera))
     found = curves(moved, spheres, lights)
-    normals = []
-    for curve in found:
+    normals, rays, values = [], [], []
+    for curve in found:  # every curve's F, then one reverse pass and one launch for all
         sx, sy = aligned(T64.Float, curve.s[:, 0]), aligned(T64.Float, curve.s[:, 1])
         dr.enable_grad(sx, sy)
         F = FUNCTIONS[curve.kind](sx, sy, fixed, curve)
-        dr.backward(F, flags=dr.ADFlag.Default | dr.ADFlag.AllowNoGrad)
+        if dr.grad_enabled(F):
+            dr.set_grad(F, 1)
+            dr.enqueue(dr.ADMode.Backward, F)
+        rays.append((sx, sy))
+        values.append(F)
+    dr.traverse(dr.ADMode.Backward, flags=dr.ADFlag.Default | dr.ADFlag.AllowNoGrad)
+    dr.eval(*(dr.grad(v) for pair in rays for v in pair), *values)
+    for curve, (sx, sy), F in zip(found, rays, values):
         gradient = np.stack([dr.grad(sx).numpy(), dr.grad(sy).numpy()], axis=1)
         norm = np.linalg.norm(gradient, axis=1)
         # a node is on the curve where F is 0 to well within the sides' distance (on a hidden stretch, such as
