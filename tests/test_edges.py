@@ -639,6 +639,67 @@ def test_where_a_curve_ends_each_pixel_converges_with_the_nodes(case, monkeypatc
                                                  "a feature a few nodes wide": 2e-4}.get(case, 1e-4))
 
 
+
+#: A striped sphere between a sphere in front and a large one behind, its bands' edges crossing its rim (a scene
+#: of the random probes, its values as drawn).
+RIMMED = ([{"center": [0.01657676014553583, 0.1411233115706383, 5.0037984071890715], "radius": 0.5259352359061228,
+            "albedo": [0.5671742895833272, 0.2027808583450968, 0.7238628616277942], "ambient": 0.1},
+           {"center": [-0.11578771547108699, 0.6912607994600596, 6.046837180310371], "radius": 0.6156209439347411,
+            "albedo": [{"pattern": "stripes", "axis": [-0.7016727661345279, 0.04704386943743854, 0.7109445854730685],
+                        "count": 5}, 0.3067736064318132, 0.8309957878374121], "ambient": 0.1},
+           {"center": [0.07289595071158605, 0.0223173374833463, 9.669495516027077], "radius": 3.7429090030398706,
+            "albedo": [0.5, 0.7, 0.6], "ambient": 0.1}],
+          [{"direction": [0.12554725778756712, -0.9309689133202532, -0.3428334413287728]}])
+
+
+@pytest.mark.parametrize("broken", [False, True])
+def test_a_bands_edge_meets_the_silhouette_where_it_crosses_the_rim(broken, monkeypatch):
+    """Where a stripe band's edge crosses a sphere's rim, its image is tangent to the silhouette: just inside
+    the silhouette the band is the other one for a stretch that goes as the square root of the distance.
+    The silhouette's jump on its sphere's side is the shading at the tangency point itself
+    (:func:`boundary.jumps`, and the junctions' search, :func:`boundary._sides`), and each junction lies where
+    the band's circle meets the rim's (in closed form, :func:`reference.equations.edges.circles_meet`): within
+    1e-4 of a pixel at every such point that is seen (measured: 2.5e-5; a junction's search places it to a
+    256th of a node's arc, 2.4e-4 of a pixel). Shaded at the sides' distance instead (a negative control),
+    the junctions lay 2e-3 to 1.3e-2 of a pixel from them, and a pixel's derivative was 1 % off."""
+    from reference.camera import move_universe
+    from reference.drjit_backend.device import types
+    from reference.drjit_backend.gradients import Parameters
+    from reference.equations import edges, hit
+
+    if broken:
+        sides = boundary._sides
+        monkeypatch.setattr(boundary, "jumps", lambda radiance, silhouette: radiance[:len(silhouette)]
+                            - radiance[len(silhouette):2 * len(silhouette)])
+        monkeypatch.setattr(boundary, "_sides", lambda shading, s, normal, side, rim, owner: sides(
+            shading, s, normal, side, np.full(len(s), np.nan), owner))
+    scene = make_scene(*RIMMED, camera={"resolution": [20, 20], "specular_exponent": 20.0},
+                       render={"backend": "drjit", "samples": 4, "shadows": True})
+    moved = move_universe(scene)
+    T64 = types("float64")
+    _, fixed = Parameters(scene, ["spheres[1].radius"], T64).camera_space(moved, T64)
+    shading = boundary.Shading(moved)
+    found = boundary.boundary_points(moved, fixed, T64, {1}, set(), 4)
+    found = boundary.place_junctions(boundary.shade_boundary(found, shading, T64), shading)
+    (index, curve), = [(c, curve) for c, curve in enumerate(found.curves) if curve.kind == "silhouette"]
+    junctions = edges.project(curve.points_at(found.junctions[index]))
+    sphere, pixel = moved.spheres[1], np.sqrt(edges.pixel_area(moved.camera))
+    middle, _, normal = edges.tangency_circle((0.0, 0.0, 0.0), sphere.center, sphere.radius)
+    distances = []
+    for u in edges.band_edges(sphere.albedo[0].count):
+        circle = edges.band_circle(np.asarray(sphere.center), sphere.radius, sphere.albedo[0].axis, u)
+        for point in edges.circles_meet(sphere.center, sphere.radius, (circle[0], circle[2]), (middle, normal)):
+            s = point[:2] / point[2]
+            hidden = any(hit.hit_report(*s, *other.center, other.radius) < point[2]
+                         for other in (moved.spheres[0], moved.spheres[2]))
+            if np.all(np.isfinite(point)) and not hidden and np.abs(s).max() < 10 * pixel:  # seen, in the image
+                distances.append(np.linalg.norm(junctions - s, axis=1).min() / pixel)
+    assert len(distances) == 5
+    if broken:
+        assert max(distances) > 1e-3, distances
+    else:
+        assert max(distances) <= 1e-4, distances
+
 def test_a_run_of_steep_pairs_is_taken_whole(monkeypatch):
     """The junctions at either end of a feature a few nodes wide (:data:`NARROWED`) are found only as a run
     (:data:`boundary.NARROW`): with runs of two pairs at most (a negative control), the pixel of
@@ -811,12 +872,15 @@ def test_many_spheres_through_the_culled_kernel():
 def test_the_stable_numerics_give_the_reports_gradient():
     """The silhouette correction shades in the report's numerics whatever the scene's: with
     ``numerics = "stable"`` its points take a shading call of their own (the jumps the scene's), and the
-    gradient is the report numerics' but for roundings."""
+    gradient is the report numerics' to 2e-8 (measured: 4e-9): but for roundings, and for the normal at a
+    silhouette's tangency points, where its sphere's side is shaded (:func:`boundary.jumps`), which the
+    stable numerics take from the ray alone through the square root of a discriminant that is 0 there, to
+    some ``sqrt(eps)``, 1e-8 of the jump."""
     fields = ["spheres[0].center", "spheres[0].radius", "lights[0].direction"]
     grads = {numerics: reference.gradient(scene_of([FRONT, BACK], [SUN], size=16, samples=4, numerics=numerics),
                                           total, fields)[1] for numerics in ("report", "stable")}
     for field in fields:
-        np.testing.assert_allclose(grads["stable"][field], grads["report"][field], rtol=1e-9)
+        np.testing.assert_allclose(grads["stable"][field], grads["report"][field], rtol=2e-8)
 
 
 def test_float32_gives_float64s_gradient():

@@ -409,23 +409,25 @@ class Shading:
                              self.scene, self.spheres, self.numerics)
         return out * self.scale
 
-    def kernel_at(self, s, T64, nudge=None):
+    def kernel_at(self, s, T64, nudge=None, forced=None):
         """:meth:`at` by the drjit kernel (:func:`reference.drjit_backend.kernel.radiance_at`, in float64): the
         same nearest hits and shading in one compiled launch, where NumPy's cost grows with the points and
-        the spheres. ``nudge`` (per ray): the shading at ``z + nudge z``. Returns the radiance ``(K, 3)``, and
-        the nearest hit's ``z`` and sphere (-1 for none)."""
+        the spheres. ``nudge`` (per ray): the shading at ``z + nudge z``; ``forced = (z, ids)`` (per ray): the
+        shading as if the rays whose ``ids`` is not -1 met that sphere at that ``z`` (:meth:`on`). Returns the
+        radiance ``(K, 3)``, and the nearest hit's ``z`` and sphere (-1 for none)."""
         if len(s) == 0:
             return np.zeros((0, 3)), np.zeros(0), np.zeros(0, np.int64)
         radiance, z, ids = radiance_at(self.scene, T64, aligned(T64.Float, s[:, 0]), aligned(T64.Float, s[:, 1]),
-                                       None if nudge is None else aligned(T64.Float, nudge))
+                                       None if nudge is None else aligned(T64.Float, nudge),
+                                       None if forced is None else _forced(T64, *forced))
         dr.eval(*radiance, z, ids)
         return (np.stack([c.numpy() for c in radiance], axis=1) * self.scale, z.numpy(),
                 ids.numpy().view(np.int32))  # 0xFFFFFFFF: -1
 
-    def kernel_derivatives(self, corrected, jumping, T64):
+    def kernel_derivatives(self, corrected, jumping, T64, forced=None):
         """The radiance's derivative in ``z`` at the rays ``corrected`` (:func:`z_derivative` of the kernel's
         shading at ``z + NUDGE z``, ``z - NUDGE z`` and ``z``, ``z`` their nearest hits'), and :meth:`kernel_at`
-        at the rays ``jumping``: one launch of the shading for the four sets of rays, and one of the
+        at the rays ``jumping`` (``forced`` theirs): one launch of the shading for the four sets of rays, and one of the
         differences, which returns to the host the derivatives alone. Returns per set the derivatives, or the
         radiance, ``(K, 3)``, and the nearest sphere (-1 for none)."""
         n, count = len(corrected), len(jumping)
@@ -436,8 +438,13 @@ class Shading:
         lane, width = dr.arange(T64.UInt, 3 * n + count), dr.opaque(T64.UInt, n)  # opaque: one kernel
         ray = dr.select(lane < width, lane, dr.select(lane < 2 * width, lane - width, lane - 2 * width))
         nudge = dr.select(lane < width, T64.Float(NUDGE), dr.select(lane < 2 * width, T64.Float(-NUDGE), T64.Float(0)))
+        if forced is not None and count:  # the jumps' lanes, from 3 n on
+            forced_z, forced_ids = _forced(T64, *forced)
+            jump = dr.select(lane < 3 * width, 0, lane - 3 * width)
+            forced = (dr.gather(T64.Float, forced_z, jump), dr.select(lane < 3 * width, 0xFFFFFFFF,
+                                                                     dr.gather(T64.UInt, forced_ids, jump)))
         radiance, z, ids = radiance_at(self.scene, T64, dr.gather(T64.Float, sx, ray), dr.gather(T64.Float, sy, ray),
-                                       nudge)
+                                       nudge, forced if count else None)
         dr.eval(*radiance, z, ids)
         scale = dr.opaque(T64.Float, self.scale)
 
@@ -458,12 +465,30 @@ class Shading:
         return (*(out[0] if n else empty), *(out[-1] if count else empty))
 
 
+def _forced(T64, z, ids):
+    """:func:`reference.drjit_backend.kernel.radiance_at`'s ``forced`` hits from NumPy's ``z`` and ``ids``
+    (-1: none)."""
+    return aligned(T64.Float, np.asarray(z, np.float64)), aligned(T64.UInt, np.asarray(ids, np.int64).astype(np.uint32))
+
+
 def jump_points(s, normal, side, silhouette):
     """The rays whose radiance gives the jump across a curve at its points ``s`` (:func:`jumps`): ``side``
-    along the curve's ``normal`` on either side, and ``4 side`` on a sphere's side of its silhouette (where
-    ``silhouette``, a ``(K,)`` mask, is true)."""
+    along the curve's ``normal`` on either side, and on a sphere's silhouette (where ``silhouette``, a
+    ``(K,)`` mask, is true) the point itself, to be shaded at the tangency point (:func:`rim_hits`)."""
     curved = np.flatnonzero(silhouette)
-    return np.concatenate([s + side * normal, s - side * normal, s[curved] + 4 * side * normal[curved]])
+    return np.concatenate([s + side * normal, s - side * normal, s[curved]])
+
+
+def rim_hits(curves_: list, count: int):
+    """The forced hits ``(z, ids)`` (-1: none) of the ``count`` rays of :func:`jump_points` at ``curves_``'
+    nodes: on each silhouette's, its tangency point on its sphere (the curve's own camera-space point)."""
+    rims = [curve for curve in curves_ if curve.kind == "silhouette"]
+    z, ids = np.zeros(count), np.full(count, -1)
+    if rims:  # the rays along the silhouettes come last, in the curves' order
+        start = count - sum(len(curve.s) for curve in rims)
+        z[start:] = np.concatenate([curve.points_at(curve.phi)[:, 2] for curve in rims])
+        ids[start:] = np.concatenate([np.full(len(curve.s), curve.spheres[0]) for curve in rims])
+    return z, ids
 
 
 def jumps(radiance, silhouette):
@@ -471,16 +496,23 @@ def jumps(radiance, silhouette):
     :func:`jump_points`.
 
     On a sphere's side of its silhouette (``F > 0`` where ``silhouette``) the
-    normal turns as the square root of the distance ``e`` to it (the radiance
-    is ``L0 + a sqrt(e) + O(e)``), so the radiance at ``e`` and at ``4e`` is
-    extrapolated to the curve: ``L0 = 2 L(e) - L(4e) + O(e)``. Every other side
-    is smooth up to the curve (the other side of a silhouette, either side of
-    the other curves), and its radiance at ``e`` is ``L0 + O(e)`` alone.
+    radiance's limit is the shading at the tangency point itself (the ray
+    along the curve, shaded at the curve's point on its sphere:
+    :func:`rim_hits`). Near the curve the normal turns as the square root of
+    the distance ``e`` to it, and the image of a band's edge, a terminator or a
+    shadow's edge on the sphere is tangent to the silhouette where it crosses
+    the rim: at a distance ``e`` the band, or the light, can be another than
+    the rim's for a stretch of the curve that goes as ``sqrt(e)``. An
+    extrapolation from the radiance at ``e`` and ``4e`` (``2 L(e) - L(4e)``)
+    placed the junction there up to a sixteenth of a pixel away (2 % of a
+    pixel). Every other side is smooth up to the curve (the other side of a
+    silhouette, either side of the other curves), and its radiance at ``e`` is
+    ``L0 + O(e)``.
     """
     k = len(silhouette)
     curved = np.flatnonzero(silhouette)
     plus, minus = radiance[:k].copy(), radiance[k:2 * k]
-    plus[curved] = 2 * plus[curved] - radiance[2 * k:]
+    plus[curved] = radiance[2 * k:]
     return plus - minus
 
 
@@ -552,12 +584,15 @@ def junctions(shading, found, pairs, side):
     right = np.concatenate([j[q + 1] for q, _, j in pairs])
 
     def past(phi):  # (P, SECTIONS - 1): the cuts on the right node's side
-        s = np.empty(phi.shape + (2,))
+        s, rim, owner = np.empty(phi.shape + (2,)), np.full(phi.shape, np.nan), np.full(phi.shape, -1)
         for c in np.unique(curve_of):
             mine = curve_of == c
-            s[mine] = edges.project(found[c].points_at(phi[mine].ravel())).reshape(-1, phi.shape[1], 2)
-        s, n = s.reshape(-1, 2), np.repeat(normal, phi.shape[1], axis=0)
-        plus, minus = np.split(shading.at(np.concatenate([s + side * n, s - side * n])), 2)
+            points = found[c].points_at(phi[mine].ravel())
+            s[mine] = edges.project(points).reshape(-1, phi.shape[1], 2)
+            if found[c].kind == "silhouette":  # its sphere's side shaded at the tangency point (:func:`jumps`)
+                rim[mine], owner[mine] = points[:, 2].reshape(-1, phi.shape[1]), found[c].spheres[0]
+        plus, minus = _sides(shading, s.reshape(-1, 2), np.repeat(normal, phi.shape[1], axis=0), side, rim.ravel(),
+                             owner.ravel())
         here = (plus - minus).reshape(phi.shape + (3,))
         return ~(np.linalg.norm(here - left[:, None], axis=2) <= np.linalg.norm(here - right[:, None], axis=2))
 
@@ -565,6 +600,18 @@ def junctions(shading, found, pairs, side):
         lo, hi = _narrowed(lo, hi, past)
     phi = (lo + hi) / 2
     return [phi[curve_of == c] for c in range(len(pairs))]
+
+
+def _sides(shading, s, normal, side, rim, owner):
+    """NumPy's radiance (:meth:`Shading.on`) just on either side of a curve at its points ``s``: ``side`` along
+    its ``normal`` either way; but where ``rim`` (per point) is finite, a silhouette's tangency point's ``z``
+    on the sphere ``owner``, and that sphere is the nearest hit on its side, the shading at the tangency point
+    itself (:func:`jumps`). Returns the radiance on the ``F > 0`` side and on the other, ``(K, 3)`` each."""
+    rays = np.concatenate([s + side * normal, s - side * normal])
+    z, ids = shading.front(rays)
+    on_rim = np.flatnonzero(np.isfinite(rim) & (ids[:len(s)] == owner))
+    z[on_rim], rays[on_rim] = rim[on_rim], s[on_rim]
+    return np.split(shading.on(rays, z, ids), 2)
 
 
 # --- the boundary term ------------------------------------------------------------------------------
@@ -600,19 +647,12 @@ def boundary_points(moved, fixed, T64, spheres: set, lights: set, samples: int) 
     gradients."""
     side = SIDE * math.sqrt(edges.pixel_area(moved.camera))
     found = curves(moved, spheres, lights)
-    normals, rays, values = [], [], []
-    for curve in found:  # every curve's F, then one reverse pass and one launch for all
+    normals = []
+    for curve in found:  # one curve at a time: each curve's kernels its own (see :func:`_settled`)
         sx, sy = aligned(T64.Float, curve.s[:, 0]), aligned(T64.Float, curve.s[:, 1])
         dr.enable_grad(sx, sy)
         F = FUNCTIONS[curve.kind](sx, sy, fixed, curve)
-        if dr.grad_enabled(F):
-            dr.set_grad(F, 1)
-            dr.enqueue(dr.ADMode.Backward, F)
-        rays.append((sx, sy))
-        values.append(F)
-    dr.traverse(dr.ADMode.Backward, flags=dr.ADFlag.Default | dr.ADFlag.AllowNoGrad)
-    dr.eval(*(dr.grad(v) for pair in rays for v in pair), *values)
-    for curve, (sx, sy), F in zip(found, rays, values):
+        dr.backward(F, flags=dr.ADFlag.Default | dr.ADFlag.AllowNoGrad)
         gradient = np.stack([dr.grad(sx).numpy(), dr.grad(sy).numpy()], axis=1)
         norm = np.linalg.norm(gradient, axis=1)
         # a node is on the curve where F is 0 to well within the sides' distance (on a hidden stretch, such as
@@ -639,11 +679,12 @@ def shade_boundary(found: Boundary, shading: Shading, T64) -> Boundary:
     corrected = np.concatenate([s for _, s, _, _, _ in found.windows] or [np.zeros((0, 2))])
     # the derivatives in z at the correction's rays (kept where the corrected sphere is the nearest), and the
     # radiance at the jumps' rays: one launch where the numerics are one
+    rims = rim_hits(curves_, len(jumping))
     if derivative is shading:
-        dL, idc, radiance, front = shading.kernel_derivatives(corrected, jumping, T64)
+        dL, idc, radiance, front = shading.kernel_derivatives(corrected, jumping, T64, rims)
     else:
         dL, idc, _, _ = derivative.kernel_derivatives(corrected, np.zeros((0, 2)), T64)
-        radiance, _, front = shading.kernel_at(jumping, T64)
+        radiance, _, front = shading.kernel_at(jumping, T64, forced=rims)
     owner = np.concatenate([np.full(len(s), k) for k, s, *_ in found.windows] or [np.zeros(0, np.int64)])
     mine = idc == owner  # the points where their sphere is the nearest
     keeps = np.split(mine, np.cumsum([len(s) for _, s, *_ in found.windows])[:-1])

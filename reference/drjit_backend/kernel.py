@@ -110,13 +110,15 @@ def trace(scene: CameraSpaceScene, T: Types, samples: int, params=None, *, filte
     return _shade(scene, T, formulas, spheres, grads, sx, sy, z, ids, params is not None, filtered)
 
 
-def radiance_at(scene: CameraSpaceScene, T: Types, sx, sy, nudge=None):
+def radiance_at(scene: CameraSpaceScene, T: Types, sx, sy, nudge=None, forced=None):
     """The kernel's radiance (before the dynamic-range scale) where the rays ``(sx, sy)`` first meet a sphere,
     and that hit, not yet evaluated: :func:`trace`'s nearest hit and shading at any rays (the boundary term's,
     on either side of its curves), every sphere tested (:func:`_nearest_unrolled`, or past
     :data:`UNROLLED_SPHERES` :func:`_nearest_looped`). With ``nudge`` (per ray), the shading is at ``z +
-    nudge z`` (the boundary term's central differences in ``z``), the hit's ``z`` returned as found. Returns
-    ``((r, g, b), z, ids)``: ``inf`` and ``0xFFFFFFFF`` where nothing is hit."""
+    nudge z`` (the boundary term's central differences in ``z``), the hit's ``z`` returned as found. With
+    ``forced = (z, ids)`` (per ray), the rays whose ``ids`` is not ``0xFFFFFFFF`` are shaded as if they met
+    that sphere at that ``z`` (the boundary term's silhouettes, at their tangency points). Returns ``((r, g,
+    b), z, ids)``, the hits as found: ``inf`` and ``0xFFFFFFFF`` where nothing is hit."""
     dtype = np.dtype(scene.render.precision)
     formulas = numerics_for(scene.render.numerics, DRJIT)
     spheres = Spheres(scene, T, dtype)
@@ -125,8 +127,11 @@ def radiance_at(scene: CameraSpaceScene, T: Types, sx, sy, nudge=None):
         z, ids = _nearest_unrolled(T, formulas, sx, sy, spheres.center, spheres.radius, spheres)
     else:
         z, ids = _nearest_looped(T, formulas, sx, sy, spheres.center, spheres.radius, spheres.count)
-    at = z if nudge is None else dr.select(nudge == 0, z, z + nudge * z)
-    return _shade(scene, T, formulas, spheres, {}, sx, sy, at, ids, False, True)[0], z, ids
+    at, which = z if nudge is None else dr.select(nudge == 0, z, z + nudge * z), ids
+    if forced is not None:
+        chosen = forced[1] != 0xFFFFFFFF
+        at, which = dr.select(chosen, forced[0], at), dr.select(chosen, forced[1], which)
+    return _shade(scene, T, formulas, spheres, {}, sx, sy, at, which, False, True)[0], z, ids
 
 
 def _shade(scene, T, formulas, spheres: Spheres, grads, sx, sy, z, ids, differentiated: bool, filtered: bool):

@@ -38,7 +38,8 @@ cuts the specular term
 
 Which side is which, and whether a curve is seen at all (a silhouette behind
 another sphere, a shadow on a hidden side), is not decided here: the jump is
-the renderer's own radiance just on either side, and a stretch of a curve
+the renderer's own radiance just on either side (on a sphere's side of its
+silhouette, at the tangency point itself), and a stretch of a curve
 that a nearer sphere hides (the nearest hit beside it is not a sphere the
 curve lies on) has a jump of 0.
 
