@@ -700,6 +700,29 @@ def test_a_bands_edge_meets_the_silhouette_where_it_crosses_the_rim(broken, monk
     else:
         assert max(distances) <= 1e-4, distances
 
+
+@pytest.mark.parametrize("broken", [False, True])
+def test_a_feature_between_two_nodes_takes_its_own_jump(broken, monkeypatch):
+    """Where the striped sphere of :data:`RIMMED` meets the large one, its silhouette's background is, for a
+    stretch a node's arc wide at most, the large sphere before the silhouette passes inside it: at the
+    default nodes none lies in it, and the junction's search found the change alone. Its cuts between the
+    two nodes show a jump unlike either's (:func:`boundary._features`), which its stretch takes: a pixel's
+    derivative in the radius within 1e-3 of 16 times the nodes (measured: 4.5e-4); left out (a negative
+    control), off by more than 0.4 % (measured: 0.7 %)."""
+    if broken:
+        monkeypatch.setattr(boundary, "_features", lambda phi, *args: (np.full(len(phi), np.nan),
+                                                                       np.full(len(phi), np.nan),
+                                                                       np.zeros((len(phi), 3))))
+    scene = make_scene(*RIMMED, camera={"resolution": [20, 20], "specular_exponent": 20.0},
+                       render={"backend": "drjit", "samples": 4, "shadows": True})
+    ours, fine = default_and_finer(monkeypatch, lambda: pixel_gradient(scene, (12, 11), "spheres[1].radius"), 16,
+                                   "NODES_PER_PIXEL", "MIN_NODES")
+    assert abs(fine) > 1
+    if broken:
+        assert abs(ours / fine - 1) > 4e-3, (ours, fine)
+    else:
+        assert abs(ours / fine - 1) <= 1e-3, (ours, fine)
+
 def test_a_run_of_steep_pairs_is_taken_whole(monkeypatch):
     """The junctions at either end of a feature a few nodes wide (:data:`NARROWED`) are found only as a run
     (:data:`boundary.NARROW`): with runs of two pairs at most (a negative control), the pixel of

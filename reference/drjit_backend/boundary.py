@@ -572,16 +572,26 @@ def junctions(shading, found, pairs, side):
     """The angle of each junction, for every curve at once: ``pairs`` holds per curve ``(q, normal, jump)``,
     the left nodes, the normal and the nodes' jumps. Each round cuts each junction's interval in
     :data:`SECTIONS` and keeps the piece where the jump (at one distance: only which of the two it is nearer
-    matters) passes from the left node's to the right's: one shading call per round for every junction, as
-    a bisection of ``ROUNDS log2(SECTIONS)`` steps places it. Returns per curve the junctions' angles."""
+    matters; 0 where :func:`_visible` says the curve is not seen) passes from the left node's to the
+    right's: one shading call per round for every junction, as a bisection of ``ROUNDS log2(SECTIONS)``
+    steps places it.
+
+    A feature narrower than a node's arc can lie between the two nodes, a stretch whose jump is neither
+    node's (a silhouette's background is, for a few thousandths of a radian, a sphere that it meets before
+    it passes inside it: 1.5 % of a probe scene's pixel, seen by no node): the first round's cuts whose jump
+    lies farther than a quarter of the nodes' difference from the segment between the two jumps. Its start
+    and end are halfway between its first and last cuts and their outer neighbours, its jump the middle
+    cut's. Returns per curve the junctions' angles, and their features ``(start, end, jump)`` (NaN where
+    there is none)."""
     curve_of = np.concatenate([np.full(len(q), c) for c, (q, _, _) in enumerate(pairs)])
     if len(curve_of) == 0:
-        return [np.zeros(0) for _ in pairs]
+        return [np.zeros(0) for _ in pairs], [(np.zeros(0), np.zeros(0), np.zeros((0, 3))) for _ in pairs]
     lo = np.concatenate([found[c].phi[q] for c, (q, _, _) in enumerate(pairs)])
     hi = np.concatenate([found[c].phi[q + 1] for c, (q, _, _) in enumerate(pairs)])
     normal = np.concatenate([n[q] for q, n, _ in pairs])
     left = np.concatenate([j[q] for q, _, j in pairs])
     right = np.concatenate([j[q + 1] for q, _, j in pairs])
+    cuts = []
 
     def past(phi):  # (P, SECTIONS - 1): the cuts on the right node's side
         s, rim, owner = np.empty(phi.shape + (2,)), np.full(phi.shape, np.nan), np.full(phi.shape, -1)
@@ -591,27 +601,56 @@ def junctions(shading, found, pairs, side):
             s[mine] = edges.project(points).reshape(-1, phi.shape[1], 2)
             if found[c].kind == "silhouette":  # its sphere's side shaded at the tangency point (:func:`jumps`)
                 rim[mine], owner[mine] = points[:, 2].reshape(-1, phi.shape[1]), found[c].spheres[0]
-        plus, minus = _sides(shading, s.reshape(-1, 2), np.repeat(normal, phi.shape[1], axis=0), side, rim.ravel(),
-                             owner.ravel())
+        (plus, minus), (inner, outer) = _sides(shading, s.reshape(-1, 2), np.repeat(normal, phi.shape[1], axis=0),
+                                               side, rim.ravel(), owner.ravel())
         here = (plus - minus).reshape(phi.shape + (3,))
+        seen = np.zeros(phi.shape, bool)
+        for c in np.unique(curve_of):
+            mine = np.repeat(curve_of == c, phi.shape[1])
+            seen.ravel()[mine] = _visible(found[c], inner[mine], outer[mine])
+        here = np.where(seen[..., None], here, 0.0)
+        cuts.append((phi, here))
         return ~(np.linalg.norm(here - left[:, None], axis=2) <= np.linalg.norm(here - right[:, None], axis=2))
 
+    step = (hi - lo) / SECTIONS  # the first round's
     for _ in range(ROUNDS):
         lo, hi = _narrowed(lo, hi, past)
     phi = (lo + hi) / 2
-    return [phi[curve_of == c] for c in range(len(pairs))]
+    features = _features(*cuts[0], step, left, right)
+    return ([phi[curve_of == c] for c in range(len(pairs))],
+            [tuple(part[curve_of == c] for part in features) for c in range(len(pairs))])
+
+
+def _features(phi, here, step, left, right):
+    """:func:`junctions`' features from its first round's cuts ``phi`` (``(P, SECTIONS - 1)``, ``step`` apart)
+    and their jumps ``here``, between nodes whose jumps are ``left`` and ``right``: ``(start, end, jump)`` per
+    junction, NaN where none."""
+    span = right - left
+    length = np.einsum("pc,pc->p", span, span)
+    t = np.clip(np.einsum("pkc,pc->pk", here - left[:, None], span) / np.where(length > 0, length, 1)[:, None], 0, 1)
+    apart = np.linalg.norm(here - (left[:, None] + t[..., None] * span[:, None]), axis=2)
+    other = (apart > 0.25 * np.sqrt(length)[:, None]) & (length > 0)[:, None]
+    start, end, jump = np.full(len(phi), np.nan), np.full(len(phi), np.nan), np.zeros((len(phi), 3))
+    rows = np.flatnonzero(other.any(axis=1))
+    if len(rows):
+        first = np.argmax(other[rows], axis=1)
+        last = other.shape[1] - 1 - np.argmax(other[rows, ::-1], axis=1)
+        start[rows], end[rows] = phi[rows, first] - step[rows] / 2, phi[rows, last] + step[rows] / 2
+        jump[rows] = here[rows, (first + last) // 2]
+    return start, end, jump
 
 
 def _sides(shading, s, normal, side, rim, owner):
     """NumPy's radiance (:meth:`Shading.on`) just on either side of a curve at its points ``s``: ``side`` along
     its ``normal`` either way; but where ``rim`` (per point) is finite, a silhouette's tangency point's ``z``
     on the sphere ``owner``, and that sphere is the nearest hit on its side, the shading at the tangency point
-    itself (:func:`jumps`). Returns the radiance on the ``F > 0`` side and on the other, ``(K, 3)`` each."""
+    itself (:func:`jumps`). Returns the radiance on the ``F > 0`` side and on the other, ``(K, 3)`` each, and
+    the nearest sphere on either side (-1 for none)."""
     rays = np.concatenate([s + side * normal, s - side * normal])
     z, ids = shading.front(rays)
     on_rim = np.flatnonzero(np.isfinite(rim) & (ids[:len(s)] == owner))
     z[on_rim], rays[on_rim] = rim[on_rim], s[on_rim]
-    return np.split(shading.on(rays, z, ids), 2)
+    return np.split(shading.on(rays, z, ids), 2), np.split(ids, 2)
 
 
 # --- the boundary term ------------------------------------------------------------------------------
@@ -628,7 +667,9 @@ class Boundary:
     (``jumps``, per curve ``(q, jump)``: the left nodes of the junctions, the
     nodes' jumps; ``derivatives``, per window ``(k, s, weight, i, j, dL)``, the
     points where sphere ``k`` is the nearest and the radiance's derivative in
-    ``z`` there); :func:`place_junctions` the junctions' angles per curve.
+    ``z`` there); :func:`place_junctions` the junctions' angles per curve, and
+    the features between their nodes (``features``, per curve ``(start, end,
+    jump)``, NaN where none).
     """
 
     moved: CameraSpaceScene
@@ -639,6 +680,7 @@ class Boundary:
     jumps: list[tuple] | None = None
     derivatives: list[tuple] | None = None
     junctions: list[np.ndarray] | None = None
+    features: list[tuple] | None = None
 
 
 def boundary_points(moved, fixed, T64, spheres: set, lights: set, samples: int) -> Boundary:
@@ -753,7 +795,8 @@ def place_junctions(found: Boundary, shading: Shading) -> Boundary:
     """``found`` with the angle of each junction along its curves (:func:`junctions`, NumPy's shading): host
     work alone."""
     pairs = [(q, normal, jump) for (q, jump), (_, _, normal) in zip(found.jumps, found.normals)]
-    return replace(found, junctions=junctions(shading, found.curves, pairs, found.side) if pairs else [])
+    placed, features = junctions(shading, found.curves, pairs, found.side) if pairs else ([], [])
+    return replace(found, junctions=placed, features=features)
 
 
 def boundary_loss(found: Boundary, values, image_grad: np.ndarray, T64, settle=None):
@@ -787,7 +830,8 @@ def boundary_loss(found: Boundary, values, image_grad: np.ndarray, T64, settle=N
     area = edges.pixel_area(camera)
     padded = _padded(image_grad)
     total = T64.Float(0)
-    for curve, (ok, norm, _), (q, jump), phi in zip(found.curves, found.normals, found.jumps, found.junctions):
+    for curve, (ok, norm, _), (q, jump), phi, (start, end, inside) in zip(found.curves, found.normals, found.jumps,
+                                                                        found.junctions, found.features):
         weight = np.linalg.norm(curve.end - curve.start, axis=1)
         seen = _seen(padded, curve.pieces)  # the loss's weight of the node's arc
         coefficient = np.einsum("kc,kc->k", seen, jump) * weight / (norm * area)
@@ -798,6 +842,15 @@ def boundary_loss(found: Boundary, values, image_grad: np.ndarray, T64, settle=N
             g = _seen(padded, edges.pixel_pieces(middle, junction, camera))  # a stretch may cross a pixel's edge
             np.subtract.at(coefficient, q, np.einsum("kc,kc->k", g, jump[q]) * stretch / (norm[q] * area))
             np.add.at(coefficient, q + 1, np.einsum("kc,kc->k", g, jump[q + 1]) * stretch / (norm[q + 1] * area))
+            # a feature between the two nodes: its stretch takes its own jump in place of the node's it lies with
+            has = np.flatnonzero(np.isfinite(start))
+            if len(has):
+                owner = np.where((start[has] + end[has]) / 2 < phi[has], q[has], q[has] + 1)
+                a, b = (edges.project(curve.points_at(angle[has])) for angle in (start, end))
+                g = _seen(padded, edges.pixel_pieces(a, b, camera))
+                length = np.linalg.norm(b - a, axis=1)
+                np.add.at(coefficient, owner, np.einsum("kc,kc->k", g, inside[has] - jump[owner]) * length
+                          / (norm[owner] * area))
         coefficient = np.where(ok, coefficient, 0.0)
         used = np.flatnonzero(coefficient)
         if len(used) == 0:
