@@ -68,8 +68,10 @@ def test_the_file_holds_the_rays_the_definitions_give(data):
     assert names == [g.name for g in which]
     for precision in PRECISIONS:
         again = peer_cases.stored_rays(precision, which)
-        for key in ("group", "sx", "sy", "A", "B", "C", "r"):
-            assert np.array_equal(again[key], getattr(rays[precision], key)), (precision, key)
+        for key in ("group", "sx", "sy", "A", "B", "C", "r"):  # np.geomspace's last bits follow the CPU
+            stored = getattr(rays[precision], key)
+            assert again[key].shape == stored.shape and np.all(
+                np.abs(again[key] - stored) <= VECTOR_ULPS * np.spacing(np.abs(stored))), (precision, key)
         for key in ("sx", "sy", "A", "B", "C", "r"):  # each stored value is one of the precision's numbers
             values = getattr(rays[precision], key)
             assert np.array_equal(values.astype(precision).astype(np.float64), values)
@@ -212,6 +214,11 @@ def test_a_zero_h_takes_the_closer_side_in_the_shadow_segment_and_the_offset():
     assert offset == [0.0, 0.0, -2.0]
 
 
+#: How far NumPy's vector math (``power``, ``exp``, ``sin`` and the like) may move a value, in ulps of its
+#: precision, from one CPU to another: its kernels follow the instructions found at run time.
+VECTOR_ULPS = 4
+
+
 def test_stable_images_change_only_in_the_last_bits_of_z_and_toward_the_exact_root():
     # The figures rendered small in stable numerics by the stable hit before its last roundings were
     # carried as pairs (scripts/peer_cases_images.py, committed): no verdict moves; the z that move, move
@@ -232,13 +239,17 @@ def test_stable_images_change_only_in_the_last_bits_of_z_and_toward_the_exact_ro
                 assert (np.abs(old[changed] - value[changed]) <= 2 * spacing).all(), key
                 moved[(scene_name, precision)] = (changed, old, value)
             else:
-                changed_pixels = (old != value).any(axis=-1)
+                # past the pixels whose z moved, only the last bits of NumPy's vector math, which follow the
+                # CPU's instructions (AVX-512 or not): a float32 specular term moved by 2 ulp on another CPU
+                ulps = np.abs(old - value) / np.spacing(np.abs(old).astype(old.dtype))
+                changed_pixels = (ulps > VECTOR_ULPS).any(axis=-1)
                 z_moved = moved[(scene_name, precision)][0]
                 scene = load_scene(Path(peer_cases_images.ROOT) / "figures" / "scenes" / f"{scene_name}.toml")
                 if scene.render.post:  # a blur spreads a pixel's change over its radius
                     z_moved = _dilate(z_moved, max(step.radius for step in scene.render.post))
                 assert not (changed_pixels & ~z_moved).any(), key
-                assert np.allclose(old, value, rtol=1e-12, atol=0), key
+                assert np.allclose(old, value, rtol=1e-12 if precision == "float64" else 0, atol=0) or (
+                    ulps.max() <= VECTOR_ULPS), key
     assert not any(changed.any() for (_, precision), (changed, _, _) in moved.items() if precision == "float32")
     count = 0
     for (scene_name, precision), (changed, old, new) in moved.items():
