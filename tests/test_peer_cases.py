@@ -215,7 +215,8 @@ def test_a_zero_h_takes_the_closer_side_in_the_shadow_segment_and_the_offset():
 
 
 #: How far NumPy's vector math (``power``, ``exp``, ``sin`` and the like) may move a value, in ulps of its
-#: precision, from one CPU to another: its kernels follow the instructions found at run time.
+#: precision, from one install to another: its kernels follow the instructions the CPU has at run time, and
+#: its version.
 VECTOR_ULPS = 4
 
 
@@ -240,7 +241,8 @@ def test_stable_images_change_only_in_the_last_bits_of_z_and_toward_the_exact_ro
                 moved[(scene_name, precision)] = (changed, old, value)
             else:
                 # past the pixels whose z moved, only the last bits of NumPy's vector math, which follow the
-                # CPU's instructions (AVX-512 or not): a float32 specular term moved by 2 ulp on another CPU
+                # CPU's instructions (AVX-512 or not) and NumPy's version: two float32 pixels moved by 2 ulp on a
+                # later install (an AVX-512 CPU, NumPy 2.4.6)
                 ulps = np.abs(old - value) / np.spacing(np.abs(old).astype(old.dtype))
                 changed_pixels = (ulps > VECTOR_ULPS).any(axis=-1)
                 z_moved = moved[(scene_name, precision)][0]
