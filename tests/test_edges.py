@@ -841,7 +841,8 @@ def test_the_kernels_shading_at_the_curves_is_numpys(case, rng):
     """The jumps and the silhouette correction's derivatives come from the kernel's nearest hits and shading
     (:meth:`boundary.Shading.kernel_at`): at the rays on either side of every curve, and at random rays,
     its hits are the NumPy backend's, bit for bit, and its radiance NumPy's to 1e-12 (shadows on; past 12
-    spheres the kernel's loop over every sphere and its shadow grids)."""
+    spheres the kernel's loop over every sphere and its shadow grids); so is its radiance nudged in ``z`` and
+    at hits it is given (``forced``, as a silhouette's side is shaded at its tangency points)."""
     from reference.camera import move_universe
     from reference.drjit_backend.device import types
     from reference.drjit_backend.gradients import Parameters
@@ -875,6 +876,19 @@ def test_the_kernels_shading_at_the_curves_is_numpys(case, rng):
     hit_z = np.where(ids >= 0, z, 0.0)
     np.testing.assert_allclose(nudged, shading.on(s, np.where(ids >= 0, hit_z + nudge * hit_z, z), ids), rtol=0,
                                atol=1e-12)
+    # forced hits (a silhouette's side at its tangency points): the rays that meet the second sphere, shaded
+    # on it wherever it lies behind the first, the hits returned as found
+    from reference.equations.hit import hit_report
+
+    behind = hit_report(s[:, 0], s[:, 1], *moved.spheres[1].center, moved.spheres[1].radius)
+    met = np.isfinite(behind)
+    assert met.sum() > 10 and (ids[met] == 0).any()
+    forced, forced_z, forced_ids = shading.kernel_at(s, T64, forced=(np.where(met, behind, 0.0), np.where(met, 1, -1)))
+    np.testing.assert_array_equal(forced_ids, ids)
+    np.testing.assert_array_equal(forced_z, z)
+    np.testing.assert_allclose(forced[met], shading.on(s[met], behind[met], np.ones(met.sum(), np.int64)), rtol=0,
+                               atol=1e-12)
+    np.testing.assert_array_equal(forced[~met], kernel[~met])
 
 
 def test_many_spheres_through_the_culled_kernel():
