@@ -595,8 +595,9 @@ NARROWED = ([{"center": [-0.1935095401817816, -0.0753834177430951, 5.45377592221
              {"direction": [0.6013648030673046, 0.4704309079721748, -0.6457980601211939]}])
 
 
-def narrowed_scene():
-    return make_scene(*NARROWED, camera={"resolution": [20, 20], "specular_exponent": 20.0},
+def probe_scene(spheres, lights):
+    """A scene of the self-convergence probe: 20 x 20 pixels, 4^2 samples, shadows on, specular exponent 20."""
+    return make_scene(spheres, lights, camera={"resolution": [20, 20], "specular_exponent": 20.0},
                       render={"backend": "drjit", "samples": 4, "shadows": True})
 
 
@@ -622,7 +623,7 @@ def test_where_a_curve_ends_each_pixel_converges_with_the_nodes(case, monkeypatc
         "shadow edge's end": (scene_of([near, far], [light], samples=16), [(10, 9)]),
         "two stretches of a shadow": (scene_of(list(MEETING[:2]), [MEETING[2]], samples=16), [(7, 7)]),
         "two junctions in a node's arcs": (scene_of(list(TRIPLE[:3]), TRIPLE[3], samples=16), [(12, 11)]),
-        "a feature a few nodes wide": (narrowed_scene(), [(11, 10)]),
+        "a feature a few nodes wide": (probe_scene(*NARROWED), [(11, 10)]),
         "terminator at the silhouette": (make_scene(
             list(SHINY[:2]), [SHINY[2]], camera={"resolution": [24, 24], "specular_exponent": 60.0},
             render={"backend": "drjit", "samples": 16, "shadows": True}), [(13, 9), (11, 20)])}[case]
@@ -673,8 +674,7 @@ def test_a_bands_edge_meets_the_silhouette_where_it_crosses_the_rim(broken, monk
                             - radiance[len(silhouette):2 * len(silhouette)])
         monkeypatch.setattr(boundary, "_sides", lambda shading, s, normal, side, rim, owner: sides(
             shading, s, normal, side, np.full(len(s), np.nan), owner))
-    scene = make_scene(*RIMMED, camera={"resolution": [20, 20], "specular_exponent": 20.0},
-                       render={"backend": "drjit", "samples": 4, "shadows": True})
+    scene = probe_scene(*RIMMED)
     moved = move_universe(scene)
     T64 = types("float64")
     _, fixed = Parameters(scene, ["spheres[1].radius"], T64).camera_space(moved, T64)
@@ -713,8 +713,7 @@ def test_a_feature_between_two_nodes_takes_its_own_jump(broken, monkeypatch):
         monkeypatch.setattr(boundary, "_features", lambda phi, *args: (np.full(len(phi), np.nan),
                                                                        np.full(len(phi), np.nan),
                                                                        np.zeros((len(phi), 3))))
-    scene = make_scene(*RIMMED, camera={"resolution": [20, 20], "specular_exponent": 20.0},
-                       render={"backend": "drjit", "samples": 4, "shadows": True})
+    scene = probe_scene(*RIMMED)
     ours, fine = default_and_finer(monkeypatch, lambda: pixel_gradient(scene, (12, 11), "spheres[1].radius"), 16,
                                    "NODES_PER_PIXEL", "MIN_NODES")
     assert abs(fine) > 1
@@ -728,7 +727,7 @@ def test_a_run_of_steep_pairs_is_taken_whole(monkeypatch):
     (:data:`boundary.NARROW`): with runs of two pairs at most (a negative control), the pixel of
     :func:`test_where_a_curve_ends_each_pixel_converges_with_the_nodes` is off by more than 0.5 % of 16 times
     the nodes (measured: 1 %)."""
-    scene = narrowed_scene()
+    scene = probe_scene(*NARROWED)
     monkeypatch.setattr(boundary, "NARROW", 2)
     ours, fine = default_and_finer(monkeypatch, lambda: pixel_gradient(scene, (11, 10), "spheres[0].center")[1], 16,
                                    "NODES_PER_PIXEL", "MIN_NODES")
