@@ -689,21 +689,26 @@ def boundary_points(moved, fixed, T64, spheres: set, lights: set, samples: int) 
     gradients."""
     side = SIDE * math.sqrt(edges.pixel_area(moved.camera))
     found = curves(moved, spheres, lights)
-    normals = []
+    launched = []
     for curve in found:  # one curve at a time: each curve's kernels its own (see :func:`_settled`)
         sx, sy = aligned(T64.Float, curve.s[:, 0]), aligned(T64.Float, curve.s[:, 1])
         dr.enable_grad(sx, sy)
         F = FUNCTIONS[curve.kind](sx, sy, fixed, curve)
         dr.backward(F, flags=dr.ADFlag.Default | dr.ADFlag.AllowNoGrad)
-        gradient = np.stack([dr.grad(sx).numpy(), dr.grad(sy).numpy()], axis=1)
+        launched.append((dr.grad(sx), dr.grad(sy), dr.detach(F)))
+        dr.eval(*launched[-1])  # launched, not waited for: the host makes the correction's points meanwhile
+    shadows = [curve for curve in found if curve.kind == "shadow"]
+    windows = correction_points(moved, spheres, samples, shadows)
+    normals = []
+    for curve, (gx, gy, F) in zip(found, launched):
+        gradient = np.stack([gx.numpy(), gy.numpy()], axis=1)
         norm = np.linalg.norm(gradient, axis=1)
         # a node is on the curve where F is 0 to well within the sides' distance (on a hidden stretch, such as
         # a terminator on the sphere's far side, F of the front hit is not 0: the jump there is 0)
         ok = np.isfinite(norm) & (norm > 0) & (np.abs(F.numpy()) <= 0.1 * side * norm)
         norm = np.where(ok, norm, 1)
         normals.append((ok, norm, gradient / norm[:, None]))
-    shadows = [curve for curve in found if curve.kind == "shadow"]
-    return Boundary(moved, side, found, normals, correction_points(moved, spheres, samples, shadows))
+    return Boundary(moved, side, found, normals, windows)
 
 
 def shade_boundary(found: Boundary, shading: Shading, T64) -> Boundary:
