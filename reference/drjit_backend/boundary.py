@@ -666,8 +666,8 @@ class Boundary:
     i, j)``), with small kernels of its own; :func:`shade_boundary` the radiance
     (``jumps``, per curve ``(q, jump)``: the left nodes of the junctions, the
     nodes' jumps; ``derivatives``, per window ``(k, s, weight, i, j, dL)``, the
-    points where sphere ``k`` is the nearest and the radiance's derivative in
-    ``z`` there); :func:`place_junctions` the junctions' angles per curve, and
+    radiance's derivative in ``z`` at its points, 0 where sphere ``k`` is not the
+    nearest); :func:`place_junctions` the junctions' angles per curve, and
     the features between their nodes (``features``, per curve ``(start, end,
     jump)``, NaN where none).
     """
@@ -733,11 +733,9 @@ def shade_boundary(found: Boundary, shading: Shading, T64) -> Boundary:
         dL, idc, _, _ = derivative.kernel_derivatives(corrected, np.zeros((0, 2)), T64)
         radiance, _, front = shading.kernel_at(jumping, T64, forced=rims)
     owner = np.concatenate([np.full(len(s), k) for k, s, *_ in found.windows] or [np.zeros(0, np.int64)])
-    mine = idc == owner  # the points where their sphere is the nearest
-    keeps = np.split(mine, np.cumsum([len(s) for _, s, *_ in found.windows])[:-1])
-    dL = np.split(dL[mine], np.cumsum([keep.sum() for keep in keeps])[:-1])
-    derivatives = [(k, s[keep], weight[keep], i[keep], j[keep], d)
-                   for (k, s, weight, i, j), keep, d in zip(found.windows, keeps, dL)]
+    mine = idc == owner  # the points where their sphere is the nearest: elsewhere 0, no part of the correction
+    dL = np.split(np.where(mine[:, None], dL, 0.0), np.cumsum([len(s) for _, s, *_ in found.windows])[:-1])
+    derivatives = [(*window, d) for window, d in zip(found.windows, dL)]
     pairs = []
     ends = np.cumsum([len(curve.s) for curve in curves_])[:-1]
     k = len(silhouette)  # the nearest hit just on either side of each node
