@@ -869,7 +869,13 @@ def _seen(padded, pieces):
     :func:`reference.equations.edges.pixel_pieces`): per chord, ``sum_pieces g_p fraction`` over ``padded``
     (:func:`_padded`), ``(K, 3)``."""
     i, j, fraction = pieces
-    return np.einsum("kpc,kp->kc", padded[i, j], fraction)
+    return np.einsum("kpc,kp->kc", _pixels(padded, i, j), fraction)
+
+
+def _pixels(padded, i, j):
+    """``padded[i, j]``, by ``np.take`` of the flattened pixels: NumPy's indexing of rows of three by two
+    index arrays took three to four times as long."""
+    return padded.reshape(-1, 3).take(i * padded.shape[1] + j, axis=0)
 
 
 def _padded(image_grad):
@@ -1336,7 +1342,7 @@ def silhouette_correction(found: Boundary, values, image_grad, T64, settle=None)
     total = T64.Float(0)
     for k, s, weight, i, j, dL in found.derivatives:
         a = 1 + s[:, 0] ** 2 + s[:, 1] ** 2
-        coefficient = weight * np.einsum("kc,kc->k", padded[i, j], -dL) / (2 * a)
+        coefficient = weight * np.einsum("kc,kc->k", _pixels(padded, i, j), -dL) / (2 * a)
         used = np.flatnonzero(coefficient)
         if len(used) == 0:
             continue
