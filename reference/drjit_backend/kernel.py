@@ -88,10 +88,11 @@ def trace(scene: CameraSpaceScene, T: Types, samples: int, params=None, *, filte
     formulas = numerics_for(scene.render.numerics, DRJIT)
     n, m = scene.camera.resolution
     s = samples
-    spheres = Spheres(scene, T, dtype)
+    spheres = Spheres.of(scene, T, dtype)
     if spheres.count <= UNROLLED_SPHERES and params is None:
         spheres.read_entries()
     grads = params.attach(scene, spheres, T) if params is not None else {}
+    lights, k_exp = _lighting(scene, T, spheres, grads, params is not None)
     x_slopes, y_slopes = (T.Float(a) for a in camera_rays.ray_slopes(scene.camera, s, dtype))
 
     first, count = rows if rows is not None else (0, n)
@@ -107,7 +108,8 @@ def trace(scene: CameraSpaceScene, T: Types, samples: int, params=None, *, filte
         z, ids = _nearest_unrolled(T, formulas, sx, sy, centre, radius, spheres)
     else:
         z, ids = _nearest_culled(T, formulas, scene, spheres.arrays, s, k, col, sx, sy, centre, radius)
-    return _shade(scene, T, formulas, spheres, grads, sx, sy, z, ids, params is not None, filtered)
+    return _shade(T, formulas, spheres, lights, k_exp, grads, sx, sy, z, ids, bool(scene.render.shadows),
+                  params is not None, filtered)
 
 
 def radiance_at(scene: CameraSpaceScene, T: Types, sx, sy, nudge=None, forced=None):
@@ -118,10 +120,34 @@ def radiance_at(scene: CameraSpaceScene, T: Types, sx, sy, nudge=None, forced=No
     nudge z`` (the boundary term's central differences in ``z``), the hit's ``z`` returned as found. With
     ``forced = (z, ids)`` (per ray), the rays whose ``ids`` is not ``0xFFFFFFFF`` are shaded as if they met
     that sphere at that ``z`` (the boundary term's silhouettes, at their tangency points). Returns ``((r, g,
-    b), z, ids)``, the hits as found: ``inf`` and ``0xFFFFFFFF`` where nothing is hit."""
+    b), z, ids)``, the hits as found: ``inf`` and ``0xFFFFFFFF`` where nothing is hit.
+
+    The scene's values enter as arrays (:meth:`Spheres.columns`, :func:`_lighting`) of a function traced
+    once for each shape of the scene (its counts, kinds of light, weights that are 0, whole exponent) and
+    replayed after (:func:`_radiance_at`, ``dr.freeze``): its Python ran every call, 2 ms of a gradient's
+    boundary term at 64 x 64."""
     dtype = np.dtype(scene.render.precision)
-    formulas = numerics_for(scene.render.numerics, DRJIT)
-    spheres = Spheres(scene, T, dtype)
+    spheres = Spheres.of(scene, T, dtype)
+    lights, k_exp = _lighting(scene, T, spheres, {}, False)
+    return _radiance_at(spheres.columns(), lights, k_exp, sx, sy, nudge, forced,
+                        types=T, numerics=scene.render.numerics, shadows=bool(scene.render.shadows))
+
+
+def _frozen(function):
+    """``function`` frozen (``dr.freeze``): its recordings, one per shape of its arguments, kept for the
+    :data:`RECORDINGS` last used; a new shape is traced again without a warning (each scene's layout is one)."""
+    return dr.freeze(function, limit=RECORDINGS, warn_after=RECORDINGS + 1)
+
+
+#: The shapes of scene whose traced kernels a frozen function keeps (:func:`_frozen`).
+RECORDINGS = 64
+
+
+@_frozen
+def _radiance_at(columns: dict, lights, k_exp, sx, sy, nudge, forced, *, types: Types, numerics: str, shadows: bool):
+    """:func:`radiance_at` of the spheres' ``columns`` and the lighting ``(lights, k_exp)``."""
+    T, formulas = types, numerics_for(numerics, DRJIT)
+    spheres = Spheres(columns, T)
     if spheres.count <= UNROLLED_SPHERES:
         spheres.read_entries()
         z, ids = _nearest_unrolled(T, formulas, sx, sy, spheres.center, spheres.radius, spheres)
@@ -131,13 +157,29 @@ def radiance_at(scene: CameraSpaceScene, T: Types, sx, sy, nudge=None, forced=No
     if forced is not None:
         chosen = forced[1] != 0xFFFFFFFF
         at, which = dr.select(chosen, forced[0], at), dr.select(chosen, forced[1], which)
-    return _shade(scene, T, formulas, spheres, {}, sx, sy, at, which, False, True)[0], z, ids
+    return _shade(T, formulas, spheres, lights, k_exp, {}, sx, sy, at, which, shadows, False, True)[0], z, ids
 
 
-def _shade(scene, T, formulas, spheres: Spheres, grads, sx, sy, z, ids, differentiated: bool, filtered: bool):
-    """:func:`trace`'s shading of the rays ``(sx, sy)`` at their hits ``(z, ids)``: ``(radiance, z, ids,
-    normal)``. ``differentiated``: the hit's ``z`` again, from the spheres' values that carry gradients."""
+def _lighting(scene: CameraSpaceScene, T: Types, spheres: Spheres, grads: dict, differentiated: bool):
+    """The lights as :func:`_shade` takes them, and the specular exponent (``None`` where no light is
+    shaded): a :class:`LightTable` for the symbolic loop over lights (from :data:`LIGHT_LOOP` lights on,
+    not differentiated), else :func:`light_values`' list, with the shadow grids past
+    :data:`UNROLLED_SPHERES` spheres."""
     dtype = np.dtype(scene.render.precision)
+    if not scene.lights or not (spheres.use_lambert or spheres.use_specular):
+        return [], None
+    k_exp = grads.get("camera.specular_exponent", _exponent(T, dtype.type(scene.camera.specular_exponent)))
+    if not differentiated and len(scene.lights) >= LIGHT_LOOP:
+        return light_table(scene, spheres.arrays, T, dtype), k_exp
+    shadow_grids = bool(scene.render.shadows) and spheres.count > UNROLLED_SPHERES
+    return light_values(scene, spheres.arrays, T, dtype, grads, shadow_grids, spheres.at(0)), k_exp
+
+
+def _shade(T, formulas, spheres: Spheres, lights, k_exp, grads, sx, sy, z, ids, shadows: bool, differentiated: bool,
+           filtered: bool):
+    """:func:`trace`'s shading of the rays ``(sx, sy)`` at their hits ``(z, ids)`` under ``lights`` and the
+    specular exponent ``k_exp`` (:func:`_lighting`): ``(radiance, z, ids, normal)``. ``differentiated``: the
+    hit's ``z`` again, from the spheres' values that carry gradients."""
     hit = ids != 0xFFFFFFFF
     which = dr.select(hit, ids, 0)
     pick = _per_sphere(T, which, spheres)
@@ -152,8 +194,7 @@ def _shade(scene, T, formulas, spheres: Spheres, grads, sx, sy, z, ids, differen
     total = [pick(a) for a in spheres.ambient]
     lambert = [pick(a) for a in spheres.lambert]
     specular = [pick(a) for a in spheres.specular]
-    if scene.lights and (spheres.use_lambert or spheres.use_specular):
-        k_exp = grads.get("camera.specular_exponent", _exponent(T, dtype.type(scene.camera.specular_exponent)))
+    if k_exp is not None:
         w_camera = formulas.toward_camera(p) if spheres.use_specular else None  # only where a specular term needs it
 
         def add(total, rgb, w_light, distance, grid, base=0, disc_base=0):  # one light's term, as the report sums it
@@ -162,7 +203,7 @@ def _shade(scene, T, formulas, spheres: Spheres, grads, sx, sy, z, ids, differen
             spec = (formulas.specular(w_camera, shading.reflect(normal, w_light), k_exp)
                     if spheres.use_specular else None)
             lit = None
-            if scene.render.shadows:
+            if shadows:
                 mask = _lit(T, p, normal, w_light, distance, hit, which, spheres, grid, base, disc_base, filtered)
                 if differentiated:  # kept in memory by the kernel that makes the image (below): its reverse pass reads it
                     dr.schedule(mask)
@@ -170,11 +211,10 @@ def _shade(scene, T, formulas, spheres: Spheres, grads, sx, sy, z, ids, differen
             summed = shading.add_light(total, rgb, lambert, specular, lam, spec, lit, ops=DRJIT)
             return tuple(formulas.saturate(c) for c in summed)
 
-        if not differentiated and len(scene.lights) >= LIGHT_LOOP:
-            total = _light_loop(T, tuple(total), p, light_table(scene, spheres.arrays, T, dtype), add, formulas.toward_light)
+        if isinstance(lights, LightTable):
+            total = _light_loop(T, tuple(total), p, lights, add, formulas.toward_light)
         else:
-            shadow_grids = bool(scene.render.shadows) and spheres.count > UNROLLED_SPHERES
-            for light in light_values(scene, spheres.arrays, T, dtype, grads, shadow_grids, spheres.at(0)):
+            for light in lights:
                 w_light, distance = formulas.toward_light(light.direction, light.position, p)
                 total = add(total, light.rgb, w_light, distance, light.grid)
     if differentiated:

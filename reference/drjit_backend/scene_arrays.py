@@ -276,29 +276,46 @@ def light_table(scene: CameraSpaceScene, sphere_arrays: SphereArrays, T: Types, 
 
 class Spheres:
     """:class:`reference.sphere_arrays.SphereArrays` as Dr.Jit arrays (one entry per sphere, plus a spare
-    for empty scenes), with each channel's albedo patterns as :attr:`reference.albedo.Albedo.bands`."""
+    for empty scenes), with each channel's albedo patterns as :attr:`reference.albedo.Albedo.bands`.
 
-    def __init__(self, scene: CameraSpaceScene, T: Types, dtype):
-        arrays = SphereArrays(scene, dtype)
-        self._uint = T.UInt
+    Made from a scene by :meth:`of`; from its :meth:`columns` alone (a PyTree: the arrays, and the count
+    and flags that shape the kernel's code) inside a frozen function
+    (:func:`reference.drjit_backend.kernel.radiance_at`), where :attr:`arrays` is ``None``."""
+
+    #: The keys of :meth:`columns`.
+    KEYS = ("count", "use_lambert", "use_specular", "center", "radius", "ambient", "lambert", "specular",
+            "uniform_albedo", "pattern")
+
+    def __init__(self, columns: dict, T: Types, arrays: SphereArrays | None = None):
         #: The :class:`~reference.sphere_arrays.SphereArrays` the columns are made of (for the culling grids).
         self.arrays = arrays
+        self._uint = T.UInt
+        self._index, self._at, self._entries = None, {}, {}
+        self.count, self.use_lambert, self.use_specular = columns["count"], columns["use_lambert"], columns["use_specular"]
+        self.center, self.radius = columns["center"], columns["radius"]
+        self.ambient, self.lambert, self.specular = columns["ambient"], columns["lambert"], columns["specular"]
+        self.uniform_albedo, self.pattern = columns["uniform_albedo"], columns["pattern"]
+
+    @classmethod
+    def of(cls, scene: CameraSpaceScene, T: Types, dtype) -> "Spheres":
+        """The spheres of ``scene`` in ``dtype``."""
+        arrays = SphereArrays(scene, dtype)
 
         def column(values):
             return aligned(T.Float, np.append(np.asarray(values, dtype), 0).astype(dtype))
 
+        columns = {"count": arrays.count, "use_lambert": bool(arrays.lambert.any()),
+                   "use_specular": bool(arrays.specular.any()),
+                   "center": [column(arrays.center[:, i]) for i in range(3)], "radius": column(arrays.radius),
+                   **{name: [column(getattr(arrays, name)[:, c]) for c in range(3)]
+                      for name in ("ambient", "lambert", "specular", "uniform_albedo")},
+                   "pattern": ([cls._bands([entries[c] for entries in arrays.albedo], T, column) for c in range(3)]
+                               if arrays.patterned else [None] * 3)}
+        return cls(columns, T, arrays)
 
-        self.count = arrays.count
-        self._index, self._at, self._entries = None, {}, {}
-        self.center = [column(arrays.center[:, i]) for i in range(3)]
-        self.radius = column(arrays.radius)
-        for name in ("ambient", "lambert", "specular"):
-            setattr(self, name, [column(getattr(arrays, name)[:, c]) for c in range(3)])
-        self.use_lambert = bool(arrays.lambert.any())
-        self.use_specular = bool(arrays.specular.any())
-        self.uniform_albedo = [column(arrays.uniform_albedo[:, c]) for c in range(3)]
-        self.pattern = ([self._bands([entries[c] for entries in arrays.albedo], T, column) for c in range(3)]
-                        if arrays.patterned else [None] * 3)
+    def columns(self) -> dict:
+        """The arrays and flags these spheres hold now (:data:`KEYS`)."""
+        return {key: getattr(self, key) for key in self.KEYS}
 
     def read_entries(self):
         """Every sphere's entry of each column (centre, radius, weights, uniform albedo) as a value of one entry,
