@@ -658,7 +658,7 @@ def test_a_bands_edge_meets_the_silhouette_where_it_crosses_the_rim(broken, monk
     """Where a stripe band's edge crosses a sphere's rim, its image is tangent to the silhouette: just inside
     the silhouette the band is the other one for a stretch that goes as the square root of the distance.
     The silhouette's jump on its sphere's side is the shading at the tangency point itself
-    (:func:`boundary.jumps`, and the junctions' search, :func:`boundary._sides`), and each junction lies where
+    (:func:`boundary.jumps`, at the nodes and in the junctions' search), and each junction lies where
     the band's circle meets the rim's (in closed form, :func:`reference.equations.edges.circles_meet`): within
     1e-4 of a pixel at every such point that is seen (measured: 2.5e-5; a junction's search places it to a
     256th of a node's arc, 2.4e-4 of a pixel). Shaded at the sides' distance instead (a negative control),
@@ -668,19 +668,16 @@ def test_a_bands_edge_meets_the_silhouette_where_it_crosses_the_rim(broken, monk
     from reference.drjit_backend.gradients import Parameters
     from reference.equations import edges, hit
 
-    if broken:
-        sides = boundary._sides
+    if broken:  # at the nodes and in the junctions' search
         monkeypatch.setattr(boundary, "jumps", lambda radiance, silhouette: radiance[:len(silhouette)]
                             - radiance[len(silhouette):2 * len(silhouette)])
-        monkeypatch.setattr(boundary, "_sides", lambda shading, s, normal, side, rim, owner: sides(
-            shading, s, normal, side, np.full(len(s), np.nan), owner))
     scene = probe_scene(*RIMMED)
     moved = move_universe(scene)
     T64 = types("float64")
     _, fixed = Parameters(scene, ["spheres[1].radius"], T64).camera_space(moved, T64)
     shading = boundary.Shading(moved)
     found = boundary.boundary_points(moved, fixed, T64, {1}, set(), 4)
-    found = boundary.place_junctions(boundary.shade_boundary(found, shading, T64), shading)
+    found = boundary.place_junctions(boundary.shade_boundary(found, shading, T64), shading, T64)
     (index, curve), = [(c, curve) for c, curve in enumerate(found.curves) if curve.kind == "silhouette"]
     junctions = edges.project(curve.points_at(found.junctions[index]))
     sphere, pixel = moved.spheres[1], np.sqrt(edges.pixel_area(moved.camera))

@@ -12,8 +12,8 @@ at each node is the kernel's radiance just on either side of it
 from Dr.Jit's derivatives of the curve's closed-form ``F`` (:data:`FUNCTIONS`).
 In four steps, after the interior term's kernels are launched: :func:`boundary_points` (the curves,
 their normals and the silhouette correction's points, on the host while those kernels run) and
-:func:`shade_boundary` (their radiance, one launch); :func:`place_junctions` (NumPy's
-shading, on the host); then :func:`boundary_loss` and
+:func:`shade_boundary` (their radiance, one launch); :func:`place_junctions` (the junctions along them,
+one launch); then :func:`boundary_loss` and
 :func:`silhouette_correction`, scalars whose gradient, with respect to the
 fields the :class:`~reference.drjit_backend.gradients.Parameters` carry, is
 their part of the loss's gradient; their value is 0.
@@ -568,7 +568,7 @@ def junction_pairs(curve, jump):
 NARROW = 4
 
 
-def junctions(shading, found, pairs, side):
+def junctions(shading, found, pairs, side, T64):
     """The angle of each junction, for every curve at once: ``pairs`` holds per curve ``(q, normal, jump)``,
     the left nodes, the normal and the nodes' jumps. Each round cuts each junction's interval in
     :data:`SECTIONS` and keeps the piece where the jump (at one distance: only which of the two it is nearer
@@ -601,9 +601,9 @@ def junctions(shading, found, pairs, side):
             s[mine] = edges.project(points).reshape(-1, phi.shape[1], 2)
             if found[c].kind == "silhouette":  # its sphere's side shaded at the tangency point (:func:`jumps`)
                 rim[mine], owner[mine] = points[:, 2].reshape(-1, phi.shape[1]), found[c].spheres[0]
-        (plus, minus), (inner, outer) = _sides(shading, s.reshape(-1, 2), np.repeat(normal, phi.shape[1], axis=0),
-                                               side, rim.ravel(), owner.ravel())
-        here = (plus - minus).reshape(phi.shape + (3,))
+        here, (inner, outer) = _jumps_at(shading, s.reshape(-1, 2), np.repeat(normal, phi.shape[1], axis=0), side,
+                                         rim.ravel(), owner.ravel(), T64)
+        here = here.reshape(phi.shape + (3,))
         seen = np.zeros(phi.shape, bool)
         for c in np.unique(curve_of):
             mine = np.repeat(curve_of == c, phi.shape[1])
@@ -640,17 +640,18 @@ def _features(phi, here, step, left, right):
     return start, end, jump
 
 
-def _sides(shading, s, normal, side, rim, owner):
-    """NumPy's radiance (:meth:`Shading.on`) just on either side of a curve at its points ``s``: ``side`` along
-    its ``normal`` either way; but where ``rim`` (per point) is finite, a silhouette's tangency point's ``z``
-    on the sphere ``owner``, and that sphere is the nearest hit on its side, the shading at the tangency point
-    itself (:func:`jumps`). Returns the radiance on the ``F > 0`` side and on the other, ``(K, 3)`` each, and
-    the nearest sphere on either side (-1 for none)."""
-    rays = np.concatenate([s + side * normal, s - side * normal])
-    z, ids = shading.front(rays)
-    on_rim = np.flatnonzero(np.isfinite(rim) & (ids[:len(s)] == owner))
-    z[on_rim], rays[on_rim] = rim[on_rim], s[on_rim]
-    return np.split(shading.on(rays, z, ids), 2), np.split(ids, 2)
+def _jumps_at(shading, s, normal, side, rim, owner, T64):
+    """The jumps across a curve at its points ``s`` (:func:`jumps`) as at its nodes (:func:`shade_boundary`):
+    the kernel's radiance (:meth:`Shading.kernel_at`) at :func:`jump_points`, ``side`` along its ``normal``
+    either way, and where ``rim`` (per point) is finite, a silhouette's tangency point's ``z`` on the sphere
+    ``owner``, that side shaded at the tangency point itself. Returns the jumps ``(K, 3)``, and the nearest
+    sphere on the ``F > 0`` side and on the other (-1 for none)."""
+    silhouette = np.isfinite(rim)
+    rays = jump_points(s, normal, side, silhouette)
+    z, ids = np.zeros(len(rays)), np.full(len(rays), -1)
+    z[2 * len(s):], ids[2 * len(s):] = rim[silhouette], owner[silhouette]
+    radiance, _, front = shading.kernel_at(rays, T64, forced=(z, ids))
+    return jumps(radiance, silhouette), np.split(front[:2 * len(s)], 2)
 
 
 # --- the boundary term ------------------------------------------------------------------------------
@@ -794,11 +795,11 @@ def _visible(curve: Curve, plus, minus) -> np.ndarray:
     return np.isin(plus, own) & (curve.kind == "silhouette" or np.isin(minus, own))
 
 
-def place_junctions(found: Boundary, shading: Shading) -> Boundary:
-    """``found`` with the angle of each junction along its curves (:func:`junctions`, NumPy's shading): host
-    work alone."""
+def place_junctions(found: Boundary, shading: Shading, T64) -> Boundary:
+    """``found`` with the angle of each junction along its curves (:func:`junctions`: one launch of the
+    kernel's shading, :meth:`Shading.kernel_at`)."""
     pairs = [(q, normal, jump) for (q, jump), (_, _, normal) in zip(found.jumps, found.normals)]
-    placed, features = junctions(shading, found.curves, pairs, found.side) if pairs else ([], [])
+    placed, features = junctions(shading, found.curves, pairs, found.side, T64) if pairs else ([], [])
     return replace(found, junctions=placed, features=features)
 
 

@@ -399,7 +399,7 @@ def gradient(scene: Scene, loss, fields, *, where: str | None = None, boundary: 
         values, fixed = params.camera_space(moved, T64)
         shading = edges_term.Shading(moved)
         found = edges_term.boundary_points(moved, fixed, T64, spheres, lights, scene.render.samples)
-        found = edges_term.place_junctions(edges_term.shade_boundary(found, shading, T64), shading)
+        found = edges_term.place_junctions(edges_term.shade_boundary(found, shading, T64), shading, T64)
         n, m = scene.camera.resolution
         per_pixel = np.asarray(per_pixel.numpy(), np.float64).reshape(n, m, 3)[::-1]  # render orientation
         edges_term.boundary_loss(found, values, per_pixel, T64, params.settle)
