@@ -39,7 +39,7 @@ from ..scene import CameraSpaceScene
 from ..numpy_backend.radiance import shade
 from ..sphere_arrays import SphereArrays
 from .device import aligned
-from .kernel import radiance_at
+from .kernel import radiance_at, radiance_values
 from .ops import DRJIT
 
 #: Quadrature nodes per pixel of a curve's length in the image, and at least :data:`MIN_NODES` per curve: the
@@ -378,6 +378,7 @@ class Shading:
         self.spheres = SphereArrays(self.scene, np.float64)
         self.numerics = numerics_for(self.scene.render.numerics)
         self.scale = dynamic_range.dynamic_range_scale(self.scene.render, len(self.scene.lights))
+        self._kernel = {}  # per array types, the scene's values as the kernel reads them (:meth:`kernel_values`)
 
     def at(self, s) -> np.ndarray:
         """The radiance at the rays ``s`` (``(K, 2)`` slopes): ``(K, 3)``.
@@ -409,6 +410,13 @@ class Shading:
                              self.scene, self.spheres, self.numerics)
         return out * self.scale
 
+    def kernel_values(self, T64) -> dict:
+        """The scene's values as :func:`reference.drjit_backend.kernel.radiance_at` reads them, made at the
+        first call in these types."""
+        if T64 not in self._kernel:
+            self._kernel[T64] = radiance_values(self.scene, T64)
+        return self._kernel[T64]
+
     def kernel_at(self, s, T64, nudge=None, forced=None):
         """:meth:`at` by the drjit kernel (:func:`reference.drjit_backend.kernel.radiance_at`, in float64): the
         same nearest hits and shading in one compiled launch, where NumPy's cost grows with the points and
@@ -417,7 +425,8 @@ class Shading:
         radiance ``(K, 3)``, and the nearest hit's ``z`` and sphere (-1 for none)."""
         if len(s) == 0:
             return np.zeros((0, 3)), np.zeros(0), np.zeros(0, np.int64)
-        radiance, z, ids = radiance_at(self.scene, T64, aligned(T64.Float, s[:, 0]), aligned(T64.Float, s[:, 1]),
+        sx, sy = aligned(T64.Float, s[:, 0]), aligned(T64.Float, s[:, 1])
+        radiance, z, ids = radiance_at(self.kernel_values(T64), sx, sy,
                                        None if nudge is None else aligned(T64.Float, nudge),
                                        None if forced is None else _forced(T64, *forced))
         dr.eval(*radiance, z, ids)
@@ -443,8 +452,8 @@ class Shading:
             jump = dr.select(lane < 3 * width, 0, lane - 3 * width)
             forced = (dr.gather(T64.Float, forced_z, jump), dr.select(lane < 3 * width, 0xFFFFFFFF,
                                                                      dr.gather(T64.UInt, forced_ids, jump)))
-        radiance, z, ids = radiance_at(self.scene, T64, dr.gather(T64.Float, sx, ray), dr.gather(T64.Float, sy, ray),
-                                       nudge, forced if count else None)
+        radiance, z, ids = radiance_at(self.kernel_values(T64), dr.gather(T64.Float, sx, ray),
+                                       dr.gather(T64.Float, sy, ray), nudge, forced if count else None)
         dr.eval(*radiance, z, ids)
         scale = dr.opaque(T64.Float, self.scale)
 

@@ -112,7 +112,7 @@ def trace(scene: CameraSpaceScene, T: Types, samples: int, params=None, *, filte
                   params is not None, filtered)
 
 
-def radiance_at(scene: CameraSpaceScene, T: Types, sx, sy, nudge=None, forced=None):
+def radiance_at(values: dict, sx, sy, nudge=None, forced=None):
     """The kernel's radiance (before the dynamic-range scale) where the rays ``(sx, sy)`` first meet a sphere,
     and that hit, not yet evaluated: :func:`trace`'s nearest hit and shading at any rays (the boundary term's,
     on either side of its curves), every sphere tested (:func:`_nearest_unrolled`, or past
@@ -122,15 +122,21 @@ def radiance_at(scene: CameraSpaceScene, T: Types, sx, sy, nudge=None, forced=No
     that sphere at that ``z`` (the boundary term's silhouettes, at their tangency points). Returns ``((r, g,
     b), z, ids)``, the hits as found: ``inf`` and ``0xFFFFFFFF`` where nothing is hit.
 
-    The scene's values enter as arrays (:meth:`Spheres.columns`, :func:`_lighting`) of a function traced
-    once for each shape of the scene (its counts, kinds of light, weights that are 0, whole exponent) and
-    replayed after (:func:`_radiance_at`, ``dr.freeze``): its Python ran every call, 2 ms of a gradient's
-    boundary term at 64 x 64."""
-    dtype = np.dtype(scene.render.precision)
-    spheres = Spheres.of(scene, T, dtype)
+    ``values``: the scene's, as arrays (:func:`radiance_values`), made once for any number of calls. They
+    are the arguments of a function traced once for each shape of the scene (its counts, kinds of light,
+    weights that are 0, whole exponent) and replayed after (:func:`_radiance_at`, ``dr.freeze``): its
+    Python ran every call, 2 ms of a gradient's boundary term at 64 x 64."""
+    return _radiance_at(values, sx, sy, nudge, forced)
+
+
+def radiance_values(scene: CameraSpaceScene, T: Types) -> dict:
+    """What :func:`radiance_at` reads of ``scene`` in the types ``T``: its spheres' columns
+    (:meth:`Spheres.columns`), its lights and specular exponent (:func:`_lighting`), and the choices that
+    shape the kernel's code (``T``, the numerics, shadows on or off)."""
+    spheres = Spheres.of(scene, T, np.dtype(scene.render.precision))
     lights, k_exp = _lighting(scene, T, spheres, {}, False)
-    return _radiance_at(spheres.columns(), lights, k_exp, sx, sy, nudge, forced,
-                        types=T, numerics=scene.render.numerics, shadows=bool(scene.render.shadows))
+    return {"columns": spheres.columns(), "lights": lights, "k_exp": k_exp, "types": T,
+            "numerics": scene.render.numerics, "shadows": bool(scene.render.shadows)}
 
 
 def _frozen(function):
@@ -144,10 +150,10 @@ RECORDINGS = 64
 
 
 @_frozen
-def _radiance_at(columns: dict, lights, k_exp, sx, sy, nudge, forced, *, types: Types, numerics: str, shadows: bool):
-    """:func:`radiance_at` of the spheres' ``columns`` and the lighting ``(lights, k_exp)``."""
-    T, formulas = types, numerics_for(numerics, DRJIT)
-    spheres = Spheres(columns, T)
+def _radiance_at(values: dict, sx, sy, nudge, forced):
+    """:func:`radiance_at`, frozen."""
+    T, formulas = values["types"], numerics_for(values["numerics"], DRJIT)
+    spheres = Spheres(values["columns"], T)
     if spheres.count <= UNROLLED_SPHERES:
         spheres.read_entries()
         z, ids = _nearest_unrolled(T, formulas, sx, sy, spheres.center, spheres.radius, spheres)
@@ -157,7 +163,8 @@ def _radiance_at(columns: dict, lights, k_exp, sx, sy, nudge, forced, *, types: 
     if forced is not None:
         chosen = forced[1] != 0xFFFFFFFF
         at, which = dr.select(chosen, forced[0], at), dr.select(chosen, forced[1], which)
-    return _shade(T, formulas, spheres, lights, k_exp, {}, sx, sy, at, which, shadows, False, True)[0], z, ids
+    return _shade(T, formulas, spheres, values["lights"], values["k_exp"], {}, sx, sy, at, which, values["shadows"],
+                  False, True)[0], z, ids
 
 
 def _lighting(scene: CameraSpaceScene, T: Types, spheres: Spheres, grads: dict, differentiated: bool):
