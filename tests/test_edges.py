@@ -783,6 +783,17 @@ def test_a_shadow_across_the_window_against_the_edge_following_reference():
                                    ((10, 10), (10, 11)), 1e-2, 1e-3, rows=48, nodes=24)
 
 
+def nudged(shading, s, T64, nudge):
+    """The kernel's radiance at the rays ``s`` shaded at ``z + nudge z``
+    (:func:`reference.drjit_backend.kernel.radiance_at`, as :meth:`boundary.Shading.kernel_derivatives` takes it),
+    scaled as :meth:`boundary.Shading.kernel_at`'s; and the hits' ``z``, as found."""
+    from reference.drjit_backend.device import aligned
+    from reference.drjit_backend.kernel import radiance_at
+
+    radiance, z, _ = radiance_at(shading.kernel_values(T64), *(aligned(T64.Float, v) for v in (s[:, 0], s[:, 1], nudge)))
+    return np.stack([c.numpy() for c in radiance], axis=1) * shading.scale, z.numpy()
+
+
 def test_the_derivative_in_z_takes_the_smooth_side_of_a_band_edge():
     """The correction's derivative of the radiance in ``z`` at points on a stripe band's edge: their central
     difference (1e-7 of the depth either side) straddles the edge, where the albedo jumps, and is the jump
@@ -805,7 +816,7 @@ def test_the_derivative_in_z_takes_the_smooth_side_of_a_band_edge():
         s = point[:, :2] / point[:, 2:]
         if not central:
             return shading.kernel_derivatives(s, np.zeros((0, 2)), T64)[0]
-        radiance, z, _ = shading.kernel_at(np.concatenate([s] * 3), T64, np.repeat([1e-7, -1e-7, 0.0], 7))
+        radiance, z = nudged(shading, np.concatenate([s] * 3), T64, np.repeat([1e-7, -1e-7, 0.0], 7))
         plus, minus, _ = np.split(radiance, 3)
         return (plus - minus) / (2e-7 * z[:7])[:, None]
 
@@ -867,10 +878,10 @@ def test_the_kernels_shading_at_the_curves_is_numpys(case, rng):
     np.testing.assert_allclose(kernel, numpy, rtol=0, atol=1e-12)
     # the correction's central differences in z: shaded at z + nudge z, the hit's z returned as found
     nudge = np.resize([1e-7, -1e-7, 0.0], len(s))
-    nudged, nudged_z, _ = shading.kernel_at(s, T64, nudge)
+    shaded, nudged_z = nudged(shading, s, T64, nudge)
     np.testing.assert_array_equal(nudged_z, z)
     hit_z = np.where(ids >= 0, z, 0.0)
-    np.testing.assert_allclose(nudged, shading.on(s, np.where(ids >= 0, hit_z + nudge * hit_z, z), ids), rtol=0,
+    np.testing.assert_allclose(shaded, shading.on(s, np.where(ids >= 0, hit_z + nudge * hit_z, z), ids), rtol=0,
                                atol=1e-12)
     # forced hits (a silhouette's side at its tangency points): the rays that meet the second sphere, shaded
     # on it wherever it lies behind the first, the hits returned as found

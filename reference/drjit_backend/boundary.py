@@ -417,18 +417,17 @@ class Shading:
             self._kernel[T64] = radiance_values(self.scene, T64)
         return self._kernel[T64]
 
-    def kernel_at(self, s, T64, nudge=None, forced=None):
+    def kernel_at(self, s, T64, forced=None):
         """:meth:`at` by the drjit kernel (:func:`reference.drjit_backend.kernel.radiance_at`, in float64): the
         same nearest hits and shading in one compiled launch, where NumPy's cost grows with the points and
-        the spheres. ``nudge`` (per ray): the shading at ``z + nudge z``; ``forced = (z, ids)`` (per ray): the
-        shading as if the rays whose ``ids`` is not -1 met that sphere at that ``z`` (:meth:`on`). Returns the
-        radiance ``(K, 3)``, and the nearest hit's ``z`` and sphere (-1 for none)."""
+        the spheres. ``forced = (z, ids)`` (per ray): the shading as if the rays whose ``ids`` is not -1 met
+        that sphere at that ``z`` (:meth:`on`). Returns the radiance ``(K, 3)``, and the nearest hit's ``z``
+        and sphere (-1 for none)."""
         if len(s) == 0:
             return np.zeros((0, 3)), np.zeros(0), np.zeros(0, np.int64)
         sx, sy = aligned(T64.Float, s[:, 0]), aligned(T64.Float, s[:, 1])
         radiance, z, ids = radiance_at(self.kernel_values(T64), sx, sy,
-                                       None if nudge is None else aligned(T64.Float, nudge),
-                                       None if forced is None else _forced(T64, *forced))
+                                       forced=None if forced is None else _forced(T64, *forced))
         dr.eval(*radiance, z, ids)
         return (np.stack([c.numpy() for c in radiance], axis=1) * self.scale, z.numpy(),
                 ids.numpy().view(np.int32))  # 0xFFFFFFFF: -1
