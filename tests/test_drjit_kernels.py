@@ -97,6 +97,34 @@ def test_a_geometry_sweep_takes_gradients_with_no_new_kernel():
         assert all(np.abs(g["spheres[0].center"]).max() > 0 for g in grads)
 
 
+def test_the_frozen_shading_replays_each_geometry_with_its_own_values():
+    """The boundary term's shading (:func:`reference.drjit_backend.kernel.radiance_at`) is traced once per
+    shape of scene and replayed (``dr.freeze``): over the sweep, with a specular weight, a light's direction
+    and a point light's colour changed too, no new recording, and at every step the kernel's hits and radiance
+    are NumPy's (:class:`reference.drjit_backend.boundary.Shading`): a value the frozen function read from the
+    scene, and not as an array passed in, would have been the first step's on every replay."""
+    from reference.camera import move_universe
+    from reference.drjit_backend import boundary, kernel
+    from reference.drjit_backend.device import types
+
+    T64 = types("float64")
+    s = np.random.default_rng(3).uniform(-0.3, 0.3, (400, 2))
+    recordings, images = [], []
+    for k, values in enumerate(SWEEP):
+        scene = scene_with(True, **values, **{"1_specular": 0.2 + 0.1 * k})
+        sun, lamp = scene.lights
+        scene = replace(scene, lights=(replace(sun, direction=(1.0, 1.0 - 0.2 * k, -1.0)),
+                                       replace(lamp, color=(1.0, 0.9 - 0.1 * k, 0.8))))
+        shading = boundary.Shading(move_universe(scene))
+        radiance, z, ids = shading.kernel_at(s, T64)
+        np.testing.assert_array_equal(ids, shading.front(s)[1])
+        np.testing.assert_allclose(radiance, shading.at(s), rtol=0, atol=1e-12)
+        recordings.append(kernel._radiance_at.n_recordings)
+        images.append(radiance)
+    assert recordings[1:] == recordings[:1] * (len(SWEEP) - 1)
+    assert all(np.abs(a - b).max() > 1e-3 for a, b in zip(images, images[1:]))  # the values did change it
+
+
 def test_a_gradient_called_again_compiles_no_variant_of_its_kernels():
     """Every kernel of a gradient with the boundary term, of any size, is one the earlier calls launched: the
     arrays the host hands to Dr.Jit sit on 64-byte boundaries (:func:`reference.drjit_backend.device.aligned`).
