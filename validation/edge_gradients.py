@@ -385,7 +385,7 @@ def _cell(value, fd):
 STAGE_WORDS = {"boundary_points": "the curves, their normals and the correction's points (while the interior term's "
                                   "kernels run)",
                "shade_boundary": "their shading and the derivatives in z (two launches)",
-               "place_junctions": "the junctions",
+               "place_junctions": "the junctions (one launch)",
                "boundary_loss": "the curves' coefficients and reverse passes",
                "silhouette_correction": "the silhouette correction's"}
 
