@@ -865,7 +865,8 @@ def test_the_kernels_shading_at_the_curves_is_numpys(case, rng):
     _, fixed = Parameters(scene, ["spheres[0].center"], T64).camera_space(moved, T64)
     found = boundary.boundary_points(moved, fixed, T64, {0, 1}, set(range(len(lights))), 2)
     shading = boundary.Shading(moved)
-    s = np.concatenate([boundary.jump_points(curve.s, normal, found.side, np.zeros(len(curve.s), bool))
+    s = np.concatenate([boundary.jump_points(curve.s, normal, found.side, np.full(len(curve.s), np.nan),
+                                             np.full(len(curve.s), -1))[0]
                         for curve, (_, _, normal) in zip(found.curves, found.normals)]
                        + [rng.uniform(-0.3, 0.3, (500, 2))])
     z, ids = shading.front(s)

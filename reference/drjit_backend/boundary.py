@@ -479,24 +479,16 @@ def _forced(T64, z, ids):
     return aligned(T64.Float, np.asarray(z, np.float64)), aligned(T64.UInt, np.asarray(ids, np.int64).astype(np.uint32))
 
 
-def jump_points(s, normal, side, silhouette):
-    """The rays whose radiance gives the jump across a curve at its points ``s`` (:func:`jumps`): ``side``
-    along the curve's ``normal`` on either side, and on a sphere's silhouette (where ``silhouette``, a
-    ``(K,)`` mask, is true) the point itself, to be shaded at the tangency point (:func:`rim_hits`)."""
-    curved = np.flatnonzero(silhouette)
-    return np.concatenate([s + side * normal, s - side * normal, s[curved]])
-
-
-def rim_hits(curves_: list, count: int):
-    """The forced hits ``(z, ids)`` (-1: none) of the ``count`` rays of :func:`jump_points` at ``curves_``'
-    nodes: on each silhouette's, its tangency point on its sphere (the curve's own camera-space point)."""
-    rims = [curve for curve in curves_ if curve.kind == "silhouette"]
-    z, ids = np.zeros(count), np.full(count, -1)
-    if rims:  # the rays along the silhouettes come last, in the curves' order
-        start = count - sum(len(curve.s) for curve in rims)
-        z[start:] = np.concatenate([curve.points_at(curve.phi)[:, 2] for curve in rims])
-        ids[start:] = np.concatenate([np.full(len(curve.s), curve.spheres[0]) for curve in rims])
-    return z, ids
+def jump_points(s, normal, side, rim, owner):
+    """The rays whose radiance gives the jump across a curve at its points ``s`` (:func:`jumps`), and their
+    forced hits ``(z, ids)`` (-1: none; :meth:`Shading.kernel_at`): ``side`` along the curve's ``normal``
+    on either side, and where ``rim`` (per point: the ``z`` of a silhouette's tangency point on the sphere
+    ``owner``, NaN off a silhouette) is finite, the point itself, shaded at the tangency point."""
+    curved = np.flatnonzero(np.isfinite(rim))
+    rays = np.concatenate([s + side * normal, s - side * normal, s[curved]])
+    z, ids = np.zeros(len(rays)), np.full(len(rays), -1)
+    z[2 * len(s):], ids[2 * len(s):] = rim[curved], owner[curved]
+    return rays, (z, ids)
 
 
 def jumps(radiance, silhouette):
@@ -506,7 +498,7 @@ def jumps(radiance, silhouette):
     On a sphere's side of its silhouette (``F > 0`` where ``silhouette``) the
     radiance's limit is the shading at the tangency point itself (the ray
     along the curve, shaded at the curve's point on its sphere:
-    :func:`rim_hits`). Near the curve the normal turns as the square root of
+    :func:`jump_points`). Near the curve the normal turns as the square root of
     the distance ``e`` to it, and the image of a band's edge, a terminator or a
     shadow's edge on the sphere is tangent to the silhouette where it crosses
     the rim: at a distance ``e`` the band, or the light, can be another than
@@ -654,12 +646,9 @@ def _jumps_at(shading, s, normal, side, rim, owner, T64):
     either way, and where ``rim`` (per point) is finite, a silhouette's tangency point's ``z`` on the sphere
     ``owner``, that side shaded at the tangency point itself. Returns the jumps ``(K, 3)``, and the nearest
     sphere on the ``F > 0`` side and on the other (-1 for none)."""
-    silhouette = np.isfinite(rim)
-    rays = jump_points(s, normal, side, silhouette)
-    z, ids = np.zeros(len(rays)), np.full(len(rays), -1)
-    z[2 * len(s):], ids[2 * len(s):] = rim[silhouette], owner[silhouette]
-    radiance, _, front = shading.kernel_at(rays, T64, forced=(z, ids))
-    return jumps(radiance, silhouette), np.split(front[:2 * len(s)], 2)
+    rays, forced = jump_points(s, normal, side, rim, owner)
+    radiance, _, front = shading.kernel_at(rays, T64, forced=forced)
+    return jumps(radiance, np.isfinite(rim)), np.split(front[:2 * len(s)], 2)
 
 
 # --- the boundary term ------------------------------------------------------------------------------
@@ -727,15 +716,17 @@ def shade_boundary(found: Boundary, shading: Shading, T64) -> Boundary:
     correction's)."""
     derivative = shading if shading.scene.render.numerics == "report" else Shading(found.moved, "report")
     curves_ = found.curves
-    silhouette = np.concatenate([np.full(len(curve.s), curve.kind == "silhouette") for curve in curves_]
-                                or [np.zeros(0, bool)])
-    jumping = jump_points(np.concatenate([curve.s for curve in curves_] or [np.zeros((0, 2))]),
-                          np.concatenate([normal for _, _, normal in found.normals] or [np.zeros((0, 2))]),
-                          found.side, silhouette)
+    # per node, on a silhouette its tangency point's z on its sphere (NaN elsewhere), and the curve's sphere
+    rim = np.concatenate([curve.points_at(curve.phi)[:, 2] if curve.kind == "silhouette"
+                          else np.full(len(curve.s), np.nan) for curve in curves_] or [np.zeros(0)])
+    sphere = np.concatenate([np.full(len(curve.s), curve.spheres[0]) for curve in curves_] or [np.zeros(0, np.int64)])
+    jumping, rims = jump_points(np.concatenate([curve.s for curve in curves_] or [np.zeros((0, 2))]),
+                                np.concatenate([normal for _, _, normal in found.normals] or [np.zeros((0, 2))]),
+                                found.side, rim, sphere)
+    silhouette = np.isfinite(rim)
     corrected = np.concatenate([s for _, s, _, _, _ in found.windows] or [np.zeros((0, 2))])
     # the derivatives in z at the correction's rays (kept where the corrected sphere is the nearest), and the
     # radiance at the jumps' rays: one launch where the numerics are one
-    rims = rim_hits(curves_, len(jumping))
     if derivative is shading:
         dL, idc, radiance, front = shading.kernel_derivatives(corrected, jumping, T64, rims)
     else:
