@@ -960,7 +960,7 @@ def correction_points(moved, spheres: set, samples: int, shadows: list = ()) -> 
         row_of = np.concatenate([lattice // samples, row_lines[inside]]).astype(np.int64)
         on_lattice = np.arange(len(y)) < len(lattice)
         middle, half = _chord((A, B, C), r, y)
-        half = np.nan_to_num(half)  # 0 where a line at the top or bottom just misses, by a rounding
+        half = np.where(np.isnan(half), 0.0, half)  # 0 where a line at the top or bottom just misses, by a rounding
         x0, x1 = middle - half, middle + half
         reach = NEAR * width
         # both windows of every line, and the pixels each may reach: the piece of [lo, hi] in the offset-th
@@ -982,14 +982,8 @@ def correction_points(moved, spheres: set, samples: int, shadows: list = ()) -> 
         ta = np.arccos(np.clip((mid - a) / hh, -1, 1))
         tc = np.arccos(np.clip((mid - c) / hh, -1, 1))
         cuts = _cuts_along(moved, k, planes, y, middle, half, received, near)
-        # a line's cuts in order (NaN, none, last), each piece's clipped to it: in order too
-        inside = cuts[line]
-        inside = np.where(np.isnan(inside), tc[:, None], np.clip(inside, ta[:, None], tc[:, None]))
-        bounds = np.concatenate([ta[:, None], inside, tc[:, None]], axis=1)
-        piece = np.repeat(np.arange(len(ta)), bounds.shape[1] - 1)
-        t_lo, t_hi = bounds[:, :-1].ravel(), bounds[:, 1:].ravel()
-        used = (t_hi > t_lo) & ~on_lattice[line[piece]]  # the lattice's lines: their points alone, below
-        piece, t_lo, t_hi = piece[used], t_lo[used], t_hi[used]
+        rows = np.flatnonzero(~on_lattice[line])  # the lattice's lines: their points alone, below
+        piece, t_lo, t_hi = _pieces(rows, ta[rows], tc[rows], cuts[line[rows]])
         part, t_lo, t_hi = _split(t_lo, t_hi, lobe / 2)
         piece = piece[part]
         # the exact integral: (line's share) (1/width) int_a^c C/sqrt(Q) dx
@@ -1045,6 +1039,29 @@ def _lobe(moved, k: int) -> float:
     if not np.any(moved.spheres[k].specular) or exponent <= 0:
         return math.inf
     return 1 / math.sqrt(min(exponent, SHARPEST_LOBE))
+
+
+def _pieces(rows, lo, hi, cuts):
+    """The pieces of the windows ``[lo, hi]`` (the windows ``rows``) between the cuts that lie inside them
+    (``cuts``, ``(P, C)``: each window's line's, in order, NaN last): each piece's window, start and end, in
+    the windows' order and along each, pieces of length 0 left out.
+
+    >>> piece, lo, hi = _pieces(np.array([7, 9]), np.array([0.0, 0.0]), np.array([1.0, 1.0]),
+    ...                         np.array([[0.5, np.nan], [1.0, 2.0]]))
+    >>> piece.tolist(), lo.tolist(), hi.tolist()
+    ([7, 7, 9], [0.0, 0.5, 0.0], [0.5, 1.0, 1.0])
+    """
+    inside = (cuts > lo[:, None]) & (cuts < hi[:, None])  # NaN: neither
+    within = inside.sum(axis=1)
+    first = np.cumsum(within + 1) - (within + 1)  # each window's first piece
+    start, end = np.empty(int(within.sum()) + len(lo)), np.empty(int(within.sum()) + len(lo))
+    start[first], end[first + within] = lo, hi
+    window, _ = np.nonzero(inside)  # row by row: each window's cuts in order
+    rank = np.arange(len(window)) - np.repeat(np.cumsum(within) - within, within)
+    start[first[window] + rank + 1] = end[first[window] + rank] = cuts[inside]
+    piece = np.repeat(rows, within + 1)
+    used = end > start
+    return piece[used], start[used], end[used]
 
 
 def _split(lo, hi, longest: float):

@@ -422,14 +422,14 @@ def pixel_pieces(a, b, camera):
     """
     n, m = camera.resolution
     pa, pb = pixel_coordinates(a, camera), pixel_coordinates(b, camera)
-    cuts = [np.zeros(len(a)), np.ones(len(a))]
+    crossing = []  # per axis, where the chord crosses a line of the grid, in (0, 1); 1 where it does not
     with np.errstate(all="ignore"):
         for axis in (0, 1):
             lo, hi = np.floor(pa[:, axis]), np.floor(pb[:, axis])
             line = np.maximum(lo, hi)
             t = (line - pa[:, axis]) / (pb[:, axis] - pa[:, axis])
-            cuts.append(np.where((lo != hi) & (t > 0) & (t < 1), t, 1.0))
-    cuts = np.sort(np.stack(cuts, axis=1), axis=1)
+            crossing.append(np.where((lo != hi) & (t > 0) & (t < 1), t, 1.0))
+    cuts = np.stack([np.zeros(len(a)), np.minimum(*crossing), np.maximum(*crossing), np.ones(len(a))], axis=1)
     fraction = np.diff(cuts, axis=1)
     middle = (cuts[:, :-1] + cuts[:, 1:]) / 2
     point = pa[:, None, :] + middle[..., None] * (pb - pa)[:, None, :]
