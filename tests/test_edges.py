@@ -815,7 +815,7 @@ def test_the_derivative_in_z_takes_the_smooth_side_of_a_band_edge():
         point = np.stack([x, np.full(7, u), 4.0 - np.sqrt(1 - x * x - u * u)], axis=1)
         s = point[:, :2] / point[:, 2:]
         if not central:
-            return shading.kernel_derivatives(s, np.zeros((0, 2)), T64)[0]
+            return shading.kernel_derivatives(s, T64)[0]
         radiance, z = nudged(shading, np.concatenate([s] * 3), T64, np.repeat([1e-7, -1e-7, 0.0], 7))
         plus, minus, _ = np.split(radiance, 3)
         return (plus - minus) / (2e-7 * z[:7])[:, None]

@@ -384,7 +384,7 @@ def _cell(value, fd):
 #: What each of :data:`STAGES` does, for the table's sentence.
 STAGE_WORDS = {"boundary_points": "the curves, their normals and the correction's points (while the interior term's "
                                   "kernels run)",
-               "shade_boundary": "their shading and the derivatives in z (two launches)",
+               "shade_boundary": "their shading and the derivatives in z (three launches)",
                "place_junctions": "the junctions (one launch)",
                "boundary_loss": "the curves' coefficients and reverse passes",
                "silhouette_correction": "the silhouette correction's"}

@@ -12,7 +12,7 @@ at each node is the kernel's radiance just on either side of it
 from Dr.Jit's derivatives of the curve's closed-form ``F`` (:data:`FUNCTIONS`).
 In four steps, after the interior term's kernels are launched: :func:`boundary_points` (the curves,
 their normals and the silhouette correction's points, on the host while those kernels run) and
-:func:`shade_boundary` (their radiance, one launch); :func:`place_junctions` (the junctions along them,
+:func:`shade_boundary` (their radiance, a launch each); :func:`place_junctions` (the junctions along them,
 one launch); then :func:`boundary_loss` and
 :func:`silhouette_correction`, scalars whose gradient, with respect to the
 fields the :class:`~reference.drjit_backend.gradients.Parameters` carry, is
@@ -58,8 +58,10 @@ class Curve:
     """One discontinuity curve's quadrature: ``kind`` (a key of :data:`FUNCTIONS`), the spheres and light it
     belongs to, the band's axis and value (stripes); ``points_at(phi)``, its camera-space points at the angles
     ``phi``; the nodes' angles ``phi`` (a step of ``step`` apart), their ray slopes ``s`` (``(K, 2)``), the
-    chords of their arcs, from ``start`` to ``end`` (``(K, 2)`` each), and the chords' pieces in the pixels'
-    boxes, ``pieces`` (:func:`reference.equations.edges.pixel_pieces` of ``start`` and ``end``)."""
+    chords of their arcs, from ``start`` to ``end`` (``(K, 2)`` each), the chords' pieces in the pixels'
+    boxes, ``pieces`` (:func:`reference.equations.edges.pixel_pieces` of ``start`` and ``end``), and
+    ``neighbours`` (``K - 1``), whether each node and the next are neighbours, with no node left out
+    between (where the curve leaves the image, or the near side of its sphere, it is cut)."""
 
     kind: str
     spheres: tuple
@@ -72,6 +74,7 @@ class Curve:
     start: np.ndarray
     end: np.ndarray
     pieces: tuple
+    neighbours: np.ndarray
 
 
 # --- the curves' functions F(s; theta), > 0 on the side named ----------------------------------------
@@ -249,7 +252,7 @@ def _nodes(specs: list, camera) -> list[Curve]:
         nodes = angles[index][:count[index]]
         out.append(Curve(spec.kind, tuple(spec.spheres), spec.light, spec.band, spec.points_at, nodes[mine],
                          2 * math.pi / count[index], s[part][mine], begin[part][mine], end[part][mine],
-                         tuple(piece[part][mine] for piece in pieces)))
+                         tuple(piece[part][mine] for piece in pieces), np.diff(np.flatnonzero(mine)) == 1))
     return out
 
 
@@ -432,45 +435,32 @@ class Shading:
         return (np.stack([c.numpy() for c in radiance], axis=1) * self.scale, z.numpy(),
                 ids.numpy().view(np.int32))  # 0xFFFFFFFF: -1
 
-    def kernel_derivatives(self, corrected, jumping, T64, forced=None):
+    def kernel_derivatives(self, corrected, T64):
         """The radiance's derivative in ``z`` at the rays ``corrected`` (:func:`z_derivative` of the kernel's
-        shading at ``z + NUDGE z``, ``z - NUDGE z`` and ``z``, ``z`` their nearest hits'), and :meth:`kernel_at`
-        at the rays ``jumping`` (``forced`` theirs): one launch of the shading for the four sets of rays, and one of the
-        differences, which returns to the host the derivatives alone. Returns per set the derivatives, or the
-        radiance, ``(K, 3)``, and the nearest sphere (-1 for none)."""
-        n, count = len(corrected), len(jumping)
-        if n + count == 0:
-            return np.zeros((0, 3)), np.zeros(0, np.int32), np.zeros((0, 3)), np.zeros(0, np.int32)
-        s = np.concatenate([corrected, jumping])
-        sx, sy = aligned(T64.Float, s[:, 0]), aligned(T64.Float, s[:, 1])
-        lane, width = dr.arange(T64.UInt, 3 * n + count), dr.opaque(T64.UInt, n)  # opaque: one kernel
+        shading at ``z + NUDGE z``, ``z - NUDGE z`` and ``z``, ``z`` their nearest hits'): one launch of the
+        shading for the three sets of rays, and one of the differences, which returns to the host the
+        derivatives alone. Returns the derivatives ``(K, 3)``, and the nearest sphere (-1 for none)."""
+        n = len(corrected)
+        if n == 0:
+            return np.zeros((0, 3)), np.zeros(0, np.int32)
+        sx, sy = aligned(T64.Float, corrected[:, 0]), aligned(T64.Float, corrected[:, 1])
+        lane, width = dr.arange(T64.UInt, 3 * n), dr.opaque(T64.UInt, n)  # opaque: one kernel
         ray = dr.select(lane < width, lane, dr.select(lane < 2 * width, lane - width, lane - 2 * width))
         nudge = dr.select(lane < width, T64.Float(NUDGE), dr.select(lane < 2 * width, T64.Float(-NUDGE), T64.Float(0)))
-        if forced is not None and count:  # the jumps' lanes, from 3 n on
-            forced_z, forced_ids = _forced(T64, *forced)
-            jump = dr.select(lane < 3 * width, 0, lane - 3 * width)
-            forced = (dr.gather(T64.Float, forced_z, jump), dr.select(lane < 3 * width, 0xFFFFFFFF,
-                                                                     dr.gather(T64.UInt, forced_ids, jump)))
         radiance, z, ids = radiance_at(self.kernel_values(T64), dr.gather(T64.Float, sx, ray),
-                                       dr.gather(T64.Float, sy, ray), nudge, forced if count else None)
+                                       dr.gather(T64.Float, sy, ray), nudge)
         dr.eval(*radiance, z, ids)
         scale = dr.opaque(T64.Float, self.scale)
 
-        def lanes(first, size):  # the scaled radiance at ``size`` lanes from ``first``, and their hits
-            index = dr.arange(T64.UInt, size) + first
-            return [dr.gather(T64.Float, c, index) * scale for c in radiance], dr.gather(T64.UInt, ids, index), index
+        def lanes(first):  # the scaled radiance at the n lanes from ``first``
+            index = dr.arange(T64.UInt, n) + first
+            return [dr.gather(T64.Float, c, index) * scale for c in radiance], index
 
-        out = []
-        if n:
-            (plus, near, index), (minus, _, _), (at, _, _) = (lanes(first, n) for first in (0, width, 2 * width))
-            out.append((z_derivative(plus, at, minus, NUDGE * dr.gather(T64.Float, z, index), DRJIT), near))
-        if count:
-            out.append(lanes(3 * width, count)[:2])
-        dr.eval(*(v for values, near in out for v in (*values, near)))
-        out = [(np.stack([c.numpy() for c in values], axis=1), near.numpy().view(np.int32))  # 0xFFFFFFFF: -1
-               for values, near in out]
-        empty = (np.zeros((0, 3)), np.zeros(0, np.int32))
-        return (*(out[0] if n else empty), *(out[-1] if count else empty))
+        (plus, index), (minus, _), (at, _) = (lanes(first) for first in (0, width, 2 * width))
+        derivative = z_derivative(plus, at, minus, NUDGE * dr.gather(T64.Float, z, index), DRJIT)
+        near = dr.gather(T64.UInt, ids, index)
+        dr.eval(*derivative, near)
+        return np.stack([c.numpy() for c in derivative], axis=1), near.numpy().view(np.int32)  # 0xFFFFFFFF: -1
 
 
 def _forced(T64, z, ids):
@@ -547,7 +537,7 @@ def junction_pairs(curve, jump):
     steps = np.linalg.norm(np.diff(jump, axis=0), axis=1)
     if len(steps) < 3:
         return np.zeros(0, np.int64)
-    neighbours = np.isclose(np.diff(curve.phi), curve.step)
+    neighbours = curve.neighbours
     left = np.concatenate([[0.0], steps[:-1]])
     right = np.concatenate([steps[1:], [0.0]])
     big = neighbours & (steps > 1e-6 * np.abs(jump).max())
@@ -712,7 +702,7 @@ def boundary_points(moved, fixed, T64, spheres: set, lights: set, samples: int) 
 def shade_boundary(found: Boundary, shading: Shading, T64) -> Boundary:
     """``found`` with the radiance its points need: the jumps along every curve, and the radiance's derivative
     in ``z`` at the correction's points, by the kernel's nearest hits and shading
-    (:meth:`Shading.kernel_derivatives`), in one launch where ``shading``'s numerics are the report's (the
+    (:meth:`Shading.kernel_at`, :meth:`Shading.kernel_derivatives`: the latter's numerics the report's, the
     correction's)."""
     derivative = shading if shading.scene.render.numerics == "report" else Shading(found.moved, "report")
     curves_ = found.curves
@@ -726,12 +716,10 @@ def shade_boundary(found: Boundary, shading: Shading, T64) -> Boundary:
     silhouette = np.isfinite(rim)
     corrected = np.concatenate([s for _, s, _, _, _ in found.windows] or [np.zeros((0, 2))])
     # the derivatives in z at the correction's rays (kept where the corrected sphere is the nearest), and the
-    # radiance at the jumps' rays: one launch where the numerics are one
-    if derivative is shading:
-        dL, idc, radiance, front = shading.kernel_derivatives(corrected, jumping, T64, rims)
-    else:
-        dL, idc, _, _ = derivative.kernel_derivatives(corrected, np.zeros((0, 2)), T64)
-        radiance, _, front = shading.kernel_at(jumping, T64, forced=rims)
+    # radiance at the jumps' rays: a launch each (one launch for both took half as long again, its forced hits
+    # read in every lane)
+    dL, idc = derivative.kernel_derivatives(corrected, T64)
+    radiance, _, front = shading.kernel_at(jumping, T64, forced=rims)
     owner = np.concatenate([np.full(len(s), k) for k, s, *_ in found.windows] or [np.zeros(0, np.int64)])
     mine = idc == owner  # the points where their sphere is the nearest: elsewhere 0, no part of the correction
     dL = np.split(np.where(mine[:, None], dL, 0.0), np.cumsum([len(s) for _, s, *_ in found.windows])[:-1])
@@ -790,8 +778,9 @@ def _visible(curve: Curve, plus, minus) -> np.ndarray:
     sphere meets its edge, and the difference is that silhouette's jump, which its own curve carries (a
     terminator's last node a millionth of a pixel inside the silhouette moved one pixel's derivative by
     3 %). The jump there is 0."""
-    own = curve.spheres[1:] if curve.kind == "shadow" else curve.spheres
-    return np.isin(plus, own) & (curve.kind == "silhouette" or np.isin(minus, own))
+    own = np.array(curve.spheres[1:] if curve.kind == "shadow" else curve.spheres)
+    seen = np.any(plus[:, None] == own, axis=1)  # a curve lies on one or two spheres: NumPy's isin is slower
+    return seen if curve.kind == "silhouette" else seen & np.any(minus[:, None] == own, axis=1)
 
 
 def place_junctions(found: Boundary, shading: Shading, T64) -> Boundary:
@@ -1233,7 +1222,7 @@ def _turns(curve: Curve, near: list):
     crosses the silhouette of one of the spheres ``near`` (which may hide it from there on): at the nearest
     node, or between two by the discriminant's linear interpolation."""
     y = curve.s[:, 1]
-    apart = np.flatnonzero(~np.isclose(np.diff(curve.phi), curve.step))
+    apart = np.flatnonzero(~curve.neighbours)
     dy = np.diff(y)
     turn = np.flatnonzero(dy[1:] * dy[:-1] < 0) + 1
     out = [y[turn], y[apart], y[apart + 1], y[[0, -1]]]
@@ -1256,7 +1245,7 @@ def _crossings(y, curve: Curve):
     """Where each line ``y`` crosses ``curve``, in ``x``: on the chords between its neighbouring nodes, a line's
     in any order, NaN past them (``(L, C)``). A chord is a 16th of a pixel long, and its point within about
     its length squared times the curve's curvature of the curve's."""
-    neighbours = np.flatnonzero(np.isclose(np.diff(curve.phi), curve.step))
+    neighbours = np.flatnonzero(curve.neighbours)
     a, b = curve.s[neighbours], curve.s[neighbours + 1]
     order = np.argsort(y)
     start = np.searchsorted(y[order], np.minimum(a[:, 1], b[:, 1]), side="right")
