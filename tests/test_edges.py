@@ -8,6 +8,8 @@ its spread. A check asks ``|ours - fd| <= max(1 % |fd|, spread)`` and
 that the spread itself is under 2 % (else the check could not fail).
 """
 
+import platform
+
 import numpy as np
 import pytest
 
@@ -978,6 +980,21 @@ def test_the_cost_tables_stages_clock_each_step_of_a_gradient_and_put_it_back():
     assert all(getattr(boundary, name) is steps[name] for name in STAGES)
     made = {**{name: [1e-3, 3e-3] for name in STAGES}, "total": [10e-3, 20e-3]}  # rests 5 and 5 ms
     assert _stages_sentence(made).endswith("the rest, the interior term (its tracing, and waits for its kernels), 5")
+
+
+@pytest.mark.skipif(platform.libc_ver()[0] != "glibc", reason="MALLOC_TOP_PAD_ is glibc's")
+def test_the_cost_tables_heap_pad_takes_a_gradients_page_faults_away():
+    """:func:`validation.edge_gradients.cost`'s heap sentence: in a fresh process a warm gradient of the
+    table's scene faults pages in by default (glibc gives the heap's free top back), and with
+    ``MALLOC_TOP_PAD_`` at :data:`~validation.edge_gradients.TOP_PAD` a tenth as many or fewer (measured: 397
+    and 1 at 16 samples a pixel); the sentence gives both processes' medians."""
+    from validation.edge_gradients import TOP_PAD, _heap_sentence, _in_process
+
+    plain = _in_process("_warm_ratio(64, 1, 3)", {})
+    padded = _in_process("_warm_ratio(64, 1, 3)", {"MALLOC_TOP_PAD_": str(TOP_PAD)})
+    assert plain["faults"] > 50 and padded["faults"] < plain["faults"] / 10, (plain, padded)
+    sentence = _heap_sentence({"top_pad": TOP_PAD, "plain": [plain], "padded": [padded]})
+    assert f"{padded['ratio']:.2g} × the render" in sentence and f"without, {plain['ratio']:.2g} ×" in sentence
 
 
 def _correction_part(scene, loss, field, monkeypatch, **settings):

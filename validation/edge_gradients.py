@@ -45,8 +45,9 @@ squared difference to a target rendered with the front sphere moved by
 The cost of ours (:func:`cost`) is a gradient's time against a plain
 render's (:func:`reference.render`, drjit backend) of the same scene at
 ``--time-spp`` samples a side (default 4: 16 per pixel): warm (interleaved
-rounds, the median ratio and its range) and cold (the first calls of a fresh
-process, with an empty Dr.Jit kernel cache and with a filled one). Mitsuba's
+rounds, the median ratio and its range), cold (the first calls of a fresh
+process, with an empty Dr.Jit kernel cache and with a filled one), and warm in
+fresh processes with glibc's heap pad and without (``MALLOC_TOP_PAD_``). Mitsuba's
 time per gradient is the median of its calls.
 :func:`table` writes the Markdown table that ``make paper`` includes
 (``paper/generated/edge_gradients.md``).
@@ -286,7 +287,7 @@ def _stage_times(call, repeats: int) -> dict:
     return spent
 
 
-def cost(size: int = 64, spp: int = 4, repeats: int = 9, cold: bool = True) -> dict:
+def cost(size: int = 64, spp: int = 4, repeats: int = 9, cold: bool = True, heap_rounds: int = 3) -> dict:
     """What a gradient costs against a plain render of the same scene (drjit backend), warm and cold.
 
     Warm: ``repeats`` interleaved rounds (render, gradient, interior term alone) after a first call of
@@ -294,10 +295,11 @@ def cost(size: int = 64, spp: int = 4, repeats: int = 9, cold: bool = True) -> d
     first render and the first gradient of a fresh process whose Dr.Jit kernel cache is empty (``HOME`` a
     new folder: every kernel compiled), and of one whose cache is warm (a second run of the same command:
     kernels loaded from the cache). Where a warm gradient's time goes: the host's seconds in each step of the
-    boundary term (:func:`_stage_times`, ``calls["stages"]``). Returns the seconds and the ratios."""
-    import os
-    import subprocess
-    import sys
+    boundary term (:func:`_stage_times`, ``calls["stages"]``). The heap: ``heap_rounds`` pairs of fresh
+    processes, alternated, each the warm median ratio and a gradient's page faults (:func:`_warm_ratio`),
+    one without and one with glibc's ``MALLOC_TOP_PAD_`` at :data:`TOP_PAD` (glibc keeps 128 KiB free at the
+    heap's top by default and gives the rest back to the system, and a gradient's NumPy temporaries fault it
+    in again page by page). Returns the seconds and the ratios."""
     import tempfile
 
     from reference import render
@@ -311,17 +313,56 @@ def cost(size: int = 64, spp: int = 4, repeats: int = 9, cold: bool = True) -> d
            "ratio": {"median": statistics.median(ratios), "min": min(ratios), "max": max(ratios)},
            "interior_ratio": {"median": statistics.median(interior), "min": min(interior), "max": max(interior)}}
     if cold:
-        code = ("import json; from validation.edge_gradients import _first_calls; "
-                f"print(json.dumps(_first_calls({size}, {spp})))")
         with tempfile.TemporaryDirectory() as home:
-            runs = []
-            for _ in range(2):  # the first with an empty kernel cache, the second with the first's
-                env = {**os.environ, "HOME": home}
-                done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
-                                      check=True, cwd=Path(__file__).resolve().parent.parent)
-                runs.append(json.loads(done.stdout.strip().splitlines()[-1]))
-        out["cold"], out["cached"] = runs
+            # the first with an empty kernel cache, the second with the first's
+            out["cold"], out["cached"] = (_in_process(f"_first_calls({size}, {spp})", {"HOME": home}) for _ in range(2))
+    if heap_rounds:
+        runs = {"plain": [], "padded": []}
+        for _ in range(heap_rounds):  # alternated: this machine's speed drifts over minutes
+            for name, env in (("plain", {}), ("padded", {"MALLOC_TOP_PAD_": str(TOP_PAD)})):
+                runs[name].append(_in_process(f"_warm_ratio({size}, {spp}, {repeats})", env))
+        out["heap"] = {"top_pad": TOP_PAD, **runs}
     return out
+
+
+#: The pad that glibc keeps free at the heap's top in :func:`cost`'s second set of processes
+#: (``MALLOC_TOP_PAD_``, bytes; glibc's default is 128 KiB).
+TOP_PAD = 16_000_000
+
+
+def _in_process(call: str, env: dict):
+    """The JSON that ``call`` (a function of this module, with its arguments) returns, run in a fresh
+    process with ``env`` added to this one's environment."""
+    import os
+    import subprocess
+    import sys
+
+    code = f"import json; from validation.edge_gradients import {call.split('(')[0]}; print(json.dumps({call}))"
+    done = subprocess.run([sys.executable, "-c", code], env={**os.environ, **env}, capture_output=True, text=True,
+                          check=True, cwd=Path(__file__).resolve().parent.parent)
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def _warm_ratio(size: int, spp: int, repeats: int) -> dict:
+    """In a fresh process: a warm gradient's time against a plain render's, the median of ``repeats``
+    interleaved rounds (:func:`_timed_calls`), and the minor page faults of a gradient (the mean of
+    ``repeats`` more)."""
+    import resource
+
+    import drjit as dr
+
+    from reference import gradient, render
+    from reference.drjit_backend.device import types
+
+    scene = table_scene(size, spp)
+    target = render(_moved(scene, "spheres[0].center", None, np.array(TARGET_MOVE))).image
+    calls = _timed_calls(scene, target, repeats)
+    goal = types(scene.render.precision).Tensor(target)
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    for _ in range(repeats):
+        gradient(scene, lambda image: dr.mean(dr.square(image - goal), axis=None).array, TIMED_FIELDS)
+    return {"ratio": statistics.median(g / r for g, r in zip(calls["ours"], calls["render"])),
+            "faults": (resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before) / repeats}
 
 
 def _first_calls(size: int, spp: int) -> dict:
@@ -401,6 +442,19 @@ def _stages_sentence(stages: dict) -> str:
             f"{rest:.2g}")
 
 
+def _heap_sentence(heap: dict) -> str:
+    """What glibc's pad at the heap's top does to a gradient, from :func:`cost`'s alternated processes."""
+    median = {name: {key: statistics.median(run[key] for run in heap[name]) for key in ("ratio", "faults")}
+              for name in ("plain", "padded")}
+    padded = round(median["padded"]["faults"])
+    return (f"With `MALLOC_TOP_PAD_={heap['top_pad']}` in the environment, ours is "
+            f"{median['padded']['ratio']:.2g} × the render and takes {padded} page fault{'' if padded == 1 else 's'} "
+            f"a gradient; without, {median['plain']['ratio']:.2g} × and {median['plain']['faults']:.0f} (the "
+            f"medians of {len(heap['plain'])} fresh processes each, alternated): by default glibc keeps 128 KiB "
+            f"free at the heap's top and gives the rest back to the system, and each gradient's NumPy temporaries "
+            f"fault it in again")
+
+
 def table(data: dict) -> str:
     """The Markdown table of :func:`measure`'s data."""
     names = [n for n in ("direct", "projective", "projective_independent") if n in data["rows"][0]]
@@ -432,7 +486,8 @@ def table(data: dict) -> str:
         timing = (f"Time per gradient of the L2 loss in the centre, radius and direction, at {data['time_spp'] ** 2} "
                   f"samples per pixel, warm (the median; Mitsuba's per field): " + "; ".join(parts)
                   + (f". The first calls of a fresh process ({first})" if first else "")
-                  + (f". {_stages_sentence(c['calls']['stages'])}" if "stages" in c["calls"] else ""))
+                  + (f". {_stages_sentence(c['calls']['stages'])}" if "stages" in c["calls"] else "")
+                  + (f". {_heap_sentence(c['heap'])}" if "heap" in c else ""))
     else:
         parts = [f"a plain render (drjit, {data['time_spp'] ** 2} spp) {times['render']:.3g} s",
                  f"ours {times['ours']:.3g} s ({times['ours'] / times['render']:.2g} × the render)",
