@@ -978,7 +978,8 @@ def test_the_cost_tables_stages_clock_each_step_of_a_gradient_and_put_it_back():
     with pytest.raises(ZeroDivisionError):
         _stage_times(lambda: 1 / 0, 1)
     assert all(getattr(boundary, name) is steps[name] for name in STAGES)
-    made = {**{name: [1e-3, 3e-3] for name in STAGES}, "total": [10e-3, 20e-3]}  # rests 5 and 5 ms
+    made = {**{name: [1e-3, 3e-3] for name in STAGES},  # rests 5 and 5 ms
+            "total": [len(STAGES) * 1e-3 + 5e-3, len(STAGES) * 3e-3 + 5e-3]}
     assert _stages_sentence(made).endswith("the rest, the interior term (its tracing, and waits for its kernels), 5")
 
 

@@ -251,7 +251,8 @@ def _timed_calls(scene, target, repeats: int) -> dict:
 
 
 #: The boundary term's steps (:mod:`reference.drjit_backend.boundary`), in the order a gradient calls them.
-STAGES = ("boundary_points", "shade_boundary", "place_junctions", "boundary_loss", "silhouette_correction")
+STAGES = ("boundary_points", "shade_boundary", "place_junctions", "shade_correction", "boundary_loss",
+          "silhouette_correction")
 
 
 def _stage_times(call, repeats: int) -> dict:
@@ -425,10 +426,11 @@ def _cell(value, fd):
 #: What each of :data:`STAGES` does, for the table's sentence.
 STAGE_WORDS = {"boundary_points": "the curves, their normals and the correction's points (while the interior term's "
                                   "kernels run)",
-               "shade_boundary": "their shading and the derivatives in z (three launches)",
+               "shade_boundary": "their shading (one launch)",
                "place_junctions": "the junctions (one launch)",
+               "shade_correction": "the correction's derivatives in z (two launches, not waited for)",
                "boundary_loss": "the curves' coefficients and reverse passes",
-               "silhouette_correction": "the silhouette correction's"}
+               "silhouette_correction": "the silhouette correction's (its wait for those included)"}
 
 
 def _stages_sentence(stages: dict) -> str:

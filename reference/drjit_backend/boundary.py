@@ -10,10 +10,11 @@ space (:func:`curves`) is sampled at its quadrature nodes; the jump ``[L]``
 at each node is the kernel's radiance just on either side of it
 (:meth:`Shading.kernel_at`, :func:`jumps`); and the velocity ``v = (dF/dtheta)/|grad_s F|`` comes
 from Dr.Jit's derivatives of the curve's closed-form ``F`` (:data:`FUNCTIONS`).
-In four steps, after the interior term's kernels are launched: :func:`boundary_points` (the curves,
+In these steps, after the interior term's kernels are launched: :func:`boundary_points` (the curves,
 their normals and the silhouette correction's points, on the host while those kernels run) and
-:func:`shade_boundary` (their radiance, a launch each); :func:`place_junctions` (the junctions along them,
-one launch); then :func:`boundary_loss` and
+:func:`shade_boundary` (the jumps, one launch); :func:`place_junctions` (the junctions along them,
+one launch); :func:`shade_correction` (the radiance's derivatives at the correction's points, launched);
+then :func:`boundary_loss` and
 :func:`silhouette_correction`, scalars whose gradient, with respect to the
 fields the :class:`~reference.drjit_backend.gradients.Parameters` carry, is
 their part of the loss's gradient; their value is 0.
@@ -435,14 +436,15 @@ class Shading:
         return (np.stack([c.numpy() for c in radiance], axis=1) * self.scale, z.numpy(),
                 ids.numpy().view(np.int32))  # 0xFFFFFFFF: -1
 
-    def kernel_derivatives(self, corrected, T64):
+    def launch_derivatives(self, corrected, T64):
         """The radiance's derivative in ``z`` at the rays ``corrected`` (:func:`z_derivative` of the kernel's
         shading at ``z + NUDGE z``, ``z - NUDGE z`` and ``z``, ``z`` their nearest hits'): one launch of the
-        shading for the three sets of rays, and one of the differences, which returns to the host the
-        derivatives alone. Returns the derivatives ``(K, 3)``, and the nearest sphere (-1 for none)."""
+        shading for the three sets of rays, and one of the differences, launched and not waited for. Returns
+        the Dr.Jit arrays of the derivatives ``(r, g, b)`` and of the nearest sphere (``0xFFFFFFFF`` for none),
+        for :func:`on_host`; ``None`` where there are no rays."""
         n = len(corrected)
         if n == 0:
-            return np.zeros((0, 3)), np.zeros(0, np.int32)
+            return None
         sx, sy = aligned(T64.Float, corrected[:, 0]), aligned(T64.Float, corrected[:, 1])
         lane, width = dr.arange(T64.UInt, 3 * n), dr.opaque(T64.UInt, n)  # opaque: one kernel
         ray = dr.select(lane < width, lane, dr.select(lane < 2 * width, lane - width, lane - 2 * width))
@@ -460,7 +462,21 @@ class Shading:
         derivative = z_derivative(plus, at, minus, NUDGE * dr.gather(T64.Float, z, index), DRJIT)
         near = dr.gather(T64.UInt, ids, index)
         dr.eval(*derivative, near)
-        return np.stack([c.numpy() for c in derivative], axis=1), near.numpy().view(np.int32)  # 0xFFFFFFFF: -1
+        return (*derivative, near)
+
+    def kernel_derivatives(self, corrected, T64):
+        """:meth:`launch_derivatives`, waited for: the derivatives ``(K, 3)`` and the nearest sphere (-1 for
+        none)."""
+        return on_host(self.launch_derivatives(corrected, T64))
+
+
+def on_host(launched):
+    """:meth:`Shading.launch_derivatives`' arrays on the host, when their kernels are done: the derivatives
+    ``(K, 3)`` and the nearest sphere (-1 for none)."""
+    if launched is None:
+        return np.zeros((0, 3)), np.zeros(0, np.int32)
+    *derivative, near = launched
+    return np.stack([c.numpy() for c in derivative], axis=1), near.numpy().view(np.int32)  # 0xFFFFFFFF: -1
 
 
 def _forced(T64, z, ids):
@@ -653,11 +669,11 @@ class Boundary:
     normal; ``windows``, the correction's points per sphere, ``(k, s, weight,
     i, j)``), with small kernels of its own; :func:`shade_boundary` the radiance
     (``jumps``, per curve ``(q, jump)``: the left nodes of the junctions, the
-    nodes' jumps; ``derivatives``, per window ``(k, s, weight, i, j, dL)``, the
-    radiance's derivative in ``z`` at its points, 0 where sphere ``k`` is not the
-    nearest); :func:`place_junctions` the junctions' angles per curve, and
+    nodes' jumps); :func:`place_junctions` the junctions' angles per curve, and
     the features between their nodes (``features``, per curve ``(start, end,
-    jump)``, NaN where none).
+    jump)``, NaN where none); :func:`shade_correction` the radiance's derivative
+    in ``z`` at the windows' points, all windows' in order (``derivatives``,
+    :meth:`Shading.launch_derivatives`' arrays, read by :func:`on_host`).
     """
 
     moved: CameraSpaceScene
@@ -666,9 +682,9 @@ class Boundary:
     normals: list[tuple]
     windows: list[tuple]
     jumps: list[tuple] | None = None
-    derivatives: list[tuple] | None = None
     junctions: list[np.ndarray] | None = None
     features: list[tuple] | None = None
+    derivatives: tuple | None = None
 
 
 def boundary_points(moved, fixed, T64, spheres: set, lights: set, samples: int) -> Boundary:
@@ -700,11 +716,8 @@ def boundary_points(moved, fixed, T64, spheres: set, lights: set, samples: int) 
 
 
 def shade_boundary(found: Boundary, shading: Shading, T64) -> Boundary:
-    """``found`` with the radiance its points need: the jumps along every curve, and the radiance's derivative
-    in ``z`` at the correction's points, by the kernel's nearest hits and shading
-    (:meth:`Shading.kernel_at`, :meth:`Shading.kernel_derivatives`: the latter's numerics the report's, the
-    correction's)."""
-    derivative = shading if shading.scene.render.numerics == "report" else Shading(found.moved, "report")
+    """``found`` with the jumps along every curve, by the kernel's nearest hits and shading
+    (:meth:`Shading.kernel_at`, one launch), and the left nodes of its junctions (:func:`junction_pairs`)."""
     curves_ = found.curves
     # per node, on a silhouette its tangency point's z on its sphere (NaN elsewhere), and the curve's sphere
     rim = np.concatenate([curve.points_at(curve.phi)[:, 2] if curve.kind == "silhouette"
@@ -714,16 +727,7 @@ def shade_boundary(found: Boundary, shading: Shading, T64) -> Boundary:
                                 np.concatenate([normal for _, _, normal in found.normals] or [np.zeros((0, 2))]),
                                 found.side, rim, sphere)
     silhouette = np.isfinite(rim)
-    corrected = np.concatenate([s for _, s, _, _, _ in found.windows] or [np.zeros((0, 2))])
-    # the derivatives in z at the correction's rays (kept where the corrected sphere is the nearest), and the
-    # radiance at the jumps' rays: a launch each (one launch for both took half as long again, its forced hits
-    # read in every lane)
-    dL, idc = derivative.kernel_derivatives(corrected, T64)
     radiance, _, front = shading.kernel_at(jumping, T64, forced=rims)
-    owner = np.concatenate([np.full(len(s), k) for k, s, *_ in found.windows] or [np.zeros(0, np.int64)])
-    mine = idc == owner  # the points where their sphere is the nearest: elsewhere 0, no part of the correction
-    dL = np.split(np.where(mine[:, None], dL, 0.0), np.cumsum([len(s) for _, s, *_ in found.windows])[:-1])
-    derivatives = [(*window, d) for window, d in zip(found.windows, dL)]
     pairs = []
     ends = np.cumsum([len(curve.s) for curve in curves_])[:-1]
     k = len(silhouette)  # the nearest hit just on either side of each node
@@ -732,7 +736,19 @@ def shade_boundary(found: Boundary, shading: Shading, T64) -> Boundary:
                                                        np.split(jumps(radiance, silhouette), ends), beside):
         jump = np.where((ok & _visible(curve, inner, outer))[:, None], jump, 0.0)
         pairs.append((junction_pairs(curve, jump), jump))
-    return replace(found, jumps=pairs, derivatives=derivatives)
+    return replace(found, jumps=pairs)
+
+
+def shade_correction(found: Boundary, shading: Shading, T64) -> Boundary:
+    """``found`` with the radiance's derivative in ``z`` at the correction's points
+    (:meth:`Shading.launch_derivatives`, in the report's numerics, the correction's), launched and not
+    waited for: after the junctions' search, whose shading would wait for it, its kernels run while the host
+    makes the curves' coefficients (:func:`boundary_loss`), and :func:`silhouette_correction` reads them. One
+    launch for these rays and the jumps' took half as long again as the two apart, the forced hits read in
+    every lane; waited for at once, they were 5 % of a gradient."""
+    derivative = shading if shading.scene.render.numerics == "report" else Shading(found.moved, "report")
+    corrected = np.concatenate([s for _, s, _, _, _ in found.windows] or [np.zeros((0, 2))])
+    return replace(found, derivatives=derivative.launch_derivatives(corrected, T64))
 
 
 #: The correction's step in ``z`` for the radiance's derivative there (:func:`z_derivative`), in ``z``.
@@ -1331,7 +1347,7 @@ def silhouette_correction(found: Boundary, values, image_grad, T64, settle=None)
     Near each root, a share of the part (1 at the root, tapering smoothly to 0
     at :data:`NEAR` pixels, :func:`_taper`) has its integral over each pixel's
     box replace the lattice's sum of it (:func:`correction_points`; ``dL/dz``
-    there, on the sphere where it is the nearest, from :func:`shade_boundary`);
+    there, on the sphere where it is the nearest, from :func:`shade_correction`);
     what the lattice still sums is smooth. Along lines of constant ``y``,
     Gauss-Legendre in ``t`` (:data:`GAUSS` nodes a piece), the pieces cut at
     the pixels' edges and wherever ``C`` jumps or bends (:func:`kinks`, the
@@ -1346,7 +1362,10 @@ def silhouette_correction(found: Boundary, values, image_grad, T64, settle=None)
     """
     padded = _padded(image_grad)
     total = T64.Float(0)
-    for k, s, weight, i, j, dL in found.derivatives:
+    dL, nearest = on_host(found.derivatives)
+    ends = np.cumsum([len(s) for _, s, *_ in found.windows])[:-1]
+    for (k, s, weight, i, j), dL, nearest in zip(found.windows, np.split(dL, ends), np.split(nearest, ends)):
+        dL = np.where((nearest == k)[:, None], dL, 0.0)  # where sphere k is not the nearest, no part of it
         a = 1 + s[:, 0] ** 2 + s[:, 1] ** 2
         coefficient = weight * np.einsum("kc,kc->k", _pixels(padded, i, j), -dL) / (2 * a)
         used = np.flatnonzero(coefficient)

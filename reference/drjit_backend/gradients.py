@@ -400,6 +400,7 @@ def gradient(scene: Scene, loss, fields, *, where: str | None = None, boundary: 
         shading = edges_term.Shading(moved)
         found = edges_term.boundary_points(moved, fixed, T64, spheres, lights, scene.render.samples)
         found = edges_term.place_junctions(edges_term.shade_boundary(found, shading, T64), shading, T64)
+        found = edges_term.shade_correction(found, shading, T64)  # launched: read by silhouette_correction
         n, m = scene.camera.resolution
         per_pixel = np.asarray(per_pixel.numpy(), np.float64).reshape(n, m, 3)[::-1]  # render orientation
         edges_term.boundary_loss(found, values, per_pixel, T64, params.settle)
