@@ -1057,7 +1057,7 @@ def _pieces(rows, lo, hi, cuts):
     ([7, 7, 9], [0.0, 0.5, 0.0], [0.5, 1.0, 1.0])
     """
     inside = (cuts > lo[:, None]) & (cuts < hi[:, None])  # NaN: neither
-    within = inside.sum(axis=1)
+    within = np.count_nonzero(inside, axis=1)
     first = np.cumsum(within + 1) - (within + 1)  # each window's first piece
     start, end = np.empty(int(within.sum()) + len(lo)), np.empty(int(within.sum()) + len(lo))
     start[first], end[first + within] = lo, hi
