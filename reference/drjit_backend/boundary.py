@@ -242,18 +242,19 @@ def _nodes(specs: list, camera) -> list[Curve]:
     keep = np.all(np.isfinite(s), axis=1) & np.all(np.isfinite(begin), axis=1) & np.all(np.isfinite(end), axis=1)
     pieces = edges.pixel_pieces(begin, end, camera)
     keep &= (pieces[2].sum(axis=1) > 0) & _near_side([specs[k].on for k in live], count, s, points[node, 2])
+    kept = np.flatnonzero(keep)  # every curve's kept nodes, in order: each curve's a slice of them
+    phi = np.concatenate([a[:c] for a, c in zip(angles, count)])[kept]
+    s, begin, end, pieces = s[kept], begin[kept], end[kept], tuple(piece[kept] for piece in pieces)
+    bounds = np.searchsorted(kept, np.cumsum([0] + count))
     out = []
-    bounds = np.cumsum([0] + count)
     for index, k in enumerate(live):
         part = slice(bounds[index], bounds[index + 1])
-        mine = keep[part]
-        if not mine.any():
+        if part.stop == part.start:
             continue
         spec = specs[k]
-        nodes = angles[index][:count[index]]
-        out.append(Curve(spec.kind, tuple(spec.spheres), spec.light, spec.band, spec.points_at, nodes[mine],
-                         2 * math.pi / count[index], s[part][mine], begin[part][mine], end[part][mine],
-                         tuple(piece[part][mine] for piece in pieces), np.diff(np.flatnonzero(mine)) == 1))
+        out.append(Curve(spec.kind, tuple(spec.spheres), spec.light, spec.band, spec.points_at, phi[part],
+                         2 * math.pi / count[index], s[part], begin[part], end[part],
+                         tuple(piece[part] for piece in pieces), np.diff(kept[part]) == 1))
     return out
 
 
