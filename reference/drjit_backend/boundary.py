@@ -1002,7 +1002,7 @@ def correction_points(moved, spheres: set, samples: int, shadows: list = ()) -> 
         k_hi = np.ceil((c + edge) / width * samples - 0.5).astype(np.int64)
         count = np.where(on_lattice[line], k_hi - k_lo, 0)
         which = np.repeat(np.arange(len(a)), count)
-        index = k_lo[which] + (np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count))
+        index = k_lo[which] + _ranks(count)
         sx = xs[np.clip(index, 0, len(xs) - 1)]
         q = (A * sx + B * yy[which] + C) ** 2 - (sx * sx + yy[which] ** 2 + 1) * D
         s = np.concatenate([np.stack([xx.ravel(), np.repeat(yy[piece], GAUSS)], axis=1),
@@ -1060,21 +1060,31 @@ def _pieces(rows, lo, hi, cuts):
     inside = (cuts > lo[:, None]) & (cuts < hi[:, None])  # NaN: neither
     within = np.count_nonzero(inside, axis=1)
     first = np.cumsum(within + 1) - (within + 1)  # each window's first piece
-    start, end = np.empty(int(within.sum()) + len(lo)), np.empty(int(within.sum()) + len(lo))
+    size = int(within.sum()) + len(lo)  # a piece more than cuts in each window
+    start, end = np.empty(size), np.empty(size)
     start[first], end[first + within] = lo, hi
     window, _ = np.nonzero(inside)  # row by row: each window's cuts in order
-    rank = np.arange(len(window)) - np.repeat(np.cumsum(within) - within, within)
+    rank = _ranks(within)
     start[first[window] + rank + 1] = end[first[window] + rank] = cuts[inside]
     piece = np.repeat(rows, within + 1)
     used = end > start
     return piece[used], start[used], end[used]
 
 
+def _ranks(counts):
+    """Each entry's place in its group, for groups of ``counts`` entries laid end to end.
+
+    >>> _ranks(np.array([2, 0, 3])).tolist()
+    [0, 1, 0, 1, 2]
+    """
+    return np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
+
+
 def _split(lo, hi, longest: float):
     """The pieces ``[lo, hi]`` cut into equal parts no longer than ``longest``: each part's piece, start, end."""
     parts = np.maximum(1, np.ceil((hi - lo) / longest)).astype(np.int64)
     piece = np.repeat(np.arange(len(lo)), parts)
-    offset = np.arange(parts.sum()) - np.repeat(np.cumsum(parts) - parts, parts)
+    offset = _ranks(parts)
     span = ((hi - lo) / parts)[piece]
     start = lo[piece] + offset * span
     return piece, start, start + span
@@ -1268,13 +1278,13 @@ def _crossings(y, curve: Curve):
     start = np.searchsorted(y[order], np.minimum(a[:, 1], b[:, 1]), side="right")
     count = np.searchsorted(y[order], np.maximum(a[:, 1], b[:, 1]), side="right") - start
     chord = np.repeat(np.arange(len(a)), count)
-    line = order[start[chord] + np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)]
+    line = order[start[chord] + _ranks(count)]
     a, b = a[chord], b[chord]
     x = a[:, 0] + (y[line] - a[:, 1]) / (b[:, 1] - a[:, 1]) * (b[:, 0] - a[:, 0])
     per_line = np.bincount(line, minlength=len(y))
     out = np.full((len(y), max(per_line.max(initial=0), 1)), np.nan)
     sort = np.argsort(line, kind="stable")
-    out[line[sort], np.arange(len(line)) - np.repeat(np.cumsum(per_line) - per_line, per_line)] = x[sort]
+    out[line[sort], _ranks(per_line)] = x[sort]
     return out
 
 
