@@ -224,7 +224,10 @@ TIMED_FIELDS = ("spheres[0].center", "spheres[0].radius", "lights[0].direction")
 def _timed_calls(scene, target, repeats: int) -> dict:
     """The first call of a plain render and of a gradient (the L2 loss, :data:`TIMED_FIELDS`) in this
     process, then ``repeats`` rounds of a render, a gradient and the interior term alone, interleaved: the
-    seconds of each, per round; then ``repeats`` gradients by step (``"stages"``, :func:`_stage_times`)."""
+    seconds of each, per round; then ``repeats`` gradients by step (``"stages"``, :func:`_stage_times`),
+    and their minor page faults per gradient (``"faults"``)."""
+    import resource
+
     import drjit as dr
 
     from reference import gradient, render
@@ -246,8 +249,19 @@ def _timed_calls(scene, target, repeats: int) -> dict:
         out["render"].append(clock(lambda: render(scene)))
         out["ours"].append(clock(lambda: gradient(scene, loss, TIMED_FIELDS)))
         out["interior"].append(clock(lambda: gradient(scene, loss, TIMED_FIELDS, boundary=False)))
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
     out["stages"] = _stage_times(lambda: gradient(scene, loss, TIMED_FIELDS), repeats)
+    out["faults"] = (resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before) / repeats
     return out
+
+
+def _scene_and_target(size: int, spp: int):
+    """The table's scene (:func:`table_scene`) and the L2 loss's target: its image with the front sphere
+    moved by :data:`TARGET_MOVE`."""
+    from reference import render
+
+    scene = table_scene(size, spp)
+    return scene, render(_moved(scene, "spheres[0].center", None, np.array(TARGET_MOVE))).image
 
 
 #: The boundary term's steps (:mod:`reference.drjit_backend.boundary`), in the order a gradient calls them.
@@ -303,11 +317,7 @@ def cost(size: int = 64, spp: int = 4, repeats: int = 9, cold: bool = True, heap
     in again page by page). Returns the seconds and the ratios."""
     import tempfile
 
-    from reference import render
-
-    scene = table_scene(size, spp)
-    target = render(_moved(scene, "spheres[0].center", None, np.array(TARGET_MOVE))).image
-    calls = _timed_calls(scene, target, repeats)
+    calls = _timed_calls(*_scene_and_target(size, spp), repeats)
     ratios = [g / r for g, r in zip(calls["ours"], calls["render"])]
     interior = [g / r for g, r in zip(calls["interior"], calls["render"])]
     out = {"size": size, "spp": spp, "repeats": repeats, "calls": calls,
@@ -346,33 +356,15 @@ def _in_process(call: str, env: dict):
 
 def _warm_ratio(size: int, spp: int, repeats: int) -> dict:
     """In a fresh process: a warm gradient's time against a plain render's, the median of ``repeats``
-    interleaved rounds (:func:`_timed_calls`), and the minor page faults of a gradient (the mean of
-    ``repeats`` more)."""
-    import resource
-
-    import drjit as dr
-
-    from reference import gradient, render
-    from reference.drjit_backend.device import types
-
-    scene = table_scene(size, spp)
-    target = render(_moved(scene, "spheres[0].center", None, np.array(TARGET_MOVE))).image
-    calls = _timed_calls(scene, target, repeats)
-    goal = types(scene.render.precision).Tensor(target)
-    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
-    for _ in range(repeats):
-        gradient(scene, lambda image: dr.mean(dr.square(image - goal), axis=None).array, TIMED_FIELDS)
+    interleaved rounds, and a gradient's minor page faults (:func:`_timed_calls`)."""
+    calls = _timed_calls(*_scene_and_target(size, spp), repeats)
     return {"ratio": statistics.median(g / r for g, r in zip(calls["ours"], calls["render"])),
-            "faults": (resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before) / repeats}
+            "faults": calls["faults"]}
 
 
 def _first_calls(size: int, spp: int) -> dict:
     """In a fresh process: the first render's and the first gradient's seconds, and a warm render's."""
-    from reference import render
-
-    scene = table_scene(size, spp)
-    target = render(_moved(scene, "spheres[0].center", None, np.array(TARGET_MOVE))).image
-    calls = _timed_calls(scene, target, 1)
+    calls = _timed_calls(*_scene_and_target(size, spp), 1)
     return {"render_first": calls["render_first"], "ours_first": calls["ours_first"],
             "render": calls["render"][0], "ours": calls["ours"][0]}
 
@@ -382,18 +374,13 @@ def measure(size: int = 64, spp: int = 16, fd_spp: int = 64, seeds: int = 4, ste
     """Every row of the table and the times, as JSON-ready data."""
     from dataclasses import replace
 
-    from reference import render
-
-    scene = table_scene(size, spp)
-    moved = _moved(scene, "spheres[0].center", None, np.array(TARGET_MOVE))
-    target = render(moved).image
+    scene, target = _scene_and_target(size, spp)
     fd_scene = replace(scene, render=replace(scene.render, samples=fd_spp))
     fd = finite_differences(scene, fd_scene, target, steps)
     edge = finite_differences(scene, scene, target, EDGE_STEPS, edge_integrals)
     full, _ = ours(scene, target)
     interior, _ = ours(scene, target, boundary=False)
-    timed = table_scene(size, time_spp)
-    timed_target = render(_moved(timed, "spheres[0].center", None, np.array(TARGET_MOVE))).image
+    timed, timed_target = _scene_and_target(size, time_spp)
     costs = cost(size, time_spp)
     times = {name: statistics.median(costs["calls"][name]) for name in ("render", "ours", "interior")}
     columns = {}
