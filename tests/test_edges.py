@@ -983,6 +983,25 @@ def test_the_cost_tables_stages_clock_each_step_of_a_gradient_and_put_it_back():
     assert _stages_sentence(made).endswith("the rest, the interior term (its tracing, and waits for its kernels), 5")
 
 
+@pytest.mark.parametrize("field", ["lights[0].direction", "spheres[0].radius"])
+def test_the_cost_tables_light_direction_alone_takes_no_silhouette(field, monkeypatch):
+    """The cost table's claim for a gradient in one field alone: the table scene's light direction moves no
+    silhouette, and its gradient makes neither a silhouette's curve nor the correction's points; the
+    radius makes both (the control)."""
+    from validation.edge_gradients import table_scene
+
+    made = []
+    points = boundary.boundary_points
+    monkeypatch.setattr(boundary, "boundary_points", lambda *args: made.append(points(*args)) or made[-1])
+    reference.gradient(table_scene(16, 1), total, [field])
+    kinds = {curve.kind for curve in made[0].curves}
+    assert "shadow" in kinds
+    if field.startswith("lights"):
+        assert "silhouette" not in kinds and made[0].windows == []
+    else:
+        assert "silhouette" in kinds and len(made[0].windows) == 1
+
+
 @pytest.mark.skipif(platform.libc_ver()[0] != "glibc", reason="MALLOC_TOP_PAD_ is glibc's")
 def test_the_cost_tables_heap_pad_takes_a_gradients_page_faults_away():
     """:func:`validation.edge_gradients.cost`'s heap sentence: in a fresh process a warm gradient of the

@@ -223,9 +223,10 @@ TIMED_FIELDS = ("spheres[0].center", "spheres[0].radius", "lights[0].direction")
 
 def _timed_calls(scene, target, repeats: int) -> dict:
     """The first call of a plain render and of a gradient (the L2 loss, :data:`TIMED_FIELDS`) in this
-    process, then ``repeats`` rounds of a render, a gradient and the interior term alone, interleaved: the
-    seconds of each, per round; then ``repeats`` gradients by step (``"stages"``, :func:`_stage_times`),
-    and their minor page faults per gradient (``"faults"``)."""
+    process, then ``repeats`` rounds of a render, a gradient, the interior term alone and a gradient in each
+    of the fields alone (``"fields"``, the unit of Mitsuba's times), interleaved: the seconds of each, per
+    round; then ``repeats`` gradients by step (``"stages"``, :func:`_stage_times`), and their minor page
+    faults per gradient (``"faults"``)."""
     import resource
 
     import drjit as dr
@@ -244,11 +245,16 @@ def _timed_calls(scene, target, repeats: int) -> dict:
         return time.perf_counter() - start
 
     out = {"render_first": clock(lambda: render(scene)),
-           "ours_first": clock(lambda: gradient(scene, loss, TIMED_FIELDS)), "render": [], "ours": [], "interior": []}
+           "ours_first": clock(lambda: gradient(scene, loss, TIMED_FIELDS)), "render": [], "ours": [], "interior": [],
+           "fields": {field: [] for field in TIMED_FIELDS}}
+    for field in TIMED_FIELDS:  # each field's first call apart from the rounds
+        gradient(scene, loss, [field])
     for _ in range(repeats):
         out["render"].append(clock(lambda: render(scene)))
         out["ours"].append(clock(lambda: gradient(scene, loss, TIMED_FIELDS)))
         out["interior"].append(clock(lambda: gradient(scene, loss, TIMED_FIELDS, boundary=False)))
+        for field, times in out["fields"].items():
+            times.append(clock(lambda: gradient(scene, loss, [field])))
     before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
     out["stages"] = _stage_times(lambda: gradient(scene, loss, TIMED_FIELDS), repeats)
     out["faults"] = (resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before) / repeats
@@ -314,15 +320,14 @@ def cost(size: int = 64, spp: int = 4, repeats: int = 9, cold: bool = True, heap
     processes, alternated, each the warm median ratio and a gradient's page faults (:func:`_warm_ratio`),
     one without and one with glibc's ``MALLOC_TOP_PAD_`` at :data:`TOP_PAD` (glibc keeps 128 KiB free at the
     heap's top by default and gives the rest back to the system, and a gradient's NumPy temporaries fault it
-    in again page by page). Returns the seconds and the ratios."""
+    in again page by page). Each of :data:`TIMED_FIELDS` alone, as Mitsuba's times are per field: its ratio in
+    the same rounds (``"field_ratio"``). Returns the seconds and the ratios."""
     import tempfile
 
     calls = _timed_calls(*_scene_and_target(size, spp), repeats)
-    ratios = [g / r for g, r in zip(calls["ours"], calls["render"])]
-    interior = [g / r for g, r in zip(calls["interior"], calls["render"])]
-    out = {"size": size, "spp": spp, "repeats": repeats, "calls": calls,
-           "ratio": {"median": statistics.median(ratios), "min": min(ratios), "max": max(ratios)},
-           "interior_ratio": {"median": statistics.median(interior), "min": min(interior), "max": max(interior)}}
+    out = {"size": size, "spp": spp, "repeats": repeats, "calls": calls, "ratio": _spread(calls["ours"], calls),
+           "interior_ratio": _spread(calls["interior"], calls),
+           "field_ratio": {field: _spread(times, calls) for field, times in calls["fields"].items()}}
     if cold:
         with tempfile.TemporaryDirectory() as home:
             # the first with an empty kernel cache, the second with the first's
@@ -334,6 +339,12 @@ def cost(size: int = 64, spp: int = 4, repeats: int = 9, cold: bool = True, heap
                 runs[name].append(_in_process(f"_warm_ratio({size}, {spp}, {repeats})", env))
         out["heap"] = {"top_pad": TOP_PAD, **runs}
     return out
+
+
+def _spread(times: list, calls: dict) -> dict:
+    """The median, least and largest of ``times`` over the render's in the same rounds (``calls["render"]``)."""
+    ratios = [t / r for t, r in zip(times, calls["render"])]
+    return {"median": statistics.median(ratios), "min": min(ratios), "max": max(ratios)}
 
 
 #: The pad that glibc keeps free at the heap's top in :func:`cost`'s second set of processes
@@ -468,6 +479,10 @@ def table(data: dict) -> str:
                  f"ours {times['ours']:.3g} s, {ratio['median']:.2g} × the render "
                  f"(from {ratio['min']:.2g} to {ratio['max']:.2g} × over {c['repeats']} interleaved rounds)",
                  f"the interior term alone {interior['median']:.2g} ×"]
+        if "field_ratio" in c:
+            alone = ", ".join(f"`{field}` {spread['median']:.2g} ×" for field, spread in c["field_ratio"].items())
+            parts.append(f"ours in one field alone, as Mitsuba's, {alone} (a light's direction moves no "
+                         f"silhouette, and takes neither the silhouettes' curves nor their correction)")
         parts += [f"{heads[n]} {times[n]:.3g} s" for n in names]
         first = "; ".join(f"{label}: the render {c[key]['render_first']:.2g} s, ours {c[key]['ours_first']:.2g} s"
                           for key, label in (("cold", "empty kernel cache"), ("cached", "filled cache"))
