@@ -439,11 +439,44 @@ def test_the_cameras_angles_every_field():
     assert abs(grads["camera.roll"] - fd) <= max(0.01 * abs(fd), 2 * error), (grads["camera.roll"], fd, error)
 
 
-def test_the_cameras_angles_are_refused_with_stripes():
-    striped = {"center": [0.0, 0.0, 4.0], "radius": 1.0,
-               "albedo": {"pattern": "stripes", "axis": [1.0, 0.3, 0.0], "count": 6, "low": 0.2, "high": 1.0}}
-    with pytest.raises(reference.errors.SceneError, match="camera.pitch.*stripes"):
-        reference.gradient(scene_of([striped], [SUN], size=8, samples=1), total, ["camera.pitch"])
+def test_the_cameras_angles_turn_every_curve_on_a_striped_sphere():
+    """The turned scene with its front sphere striped: yaw and pitch against central differences, the
+    bands' edges among the curves that move (their axis turns with the universe)."""
+    striped = {**FRONT, "albedo": {"pattern": "stripes", "axis": [1.0, 0.3, 0.2], "count": 6, "low": 0.2,
+                                   "high": 1.0}}
+    scene = make_scene([striped, BACK], [LAMP, SUN],
+                       camera={"resolution": [20, 20], "yaw": 2.0, "pitch": -3.0, "roll": 10.0},
+                       render={"backend": "drjit", "samples": 64, "shadows": True})
+    loss, weights = ramp(20)
+    check(scene, [("camera.yaw", 0), ("camera.pitch", 0)], steps=(0.2, 0.4), loss=loss, weights=weights)
+
+
+@pytest.mark.parametrize("precision, broken", [("float64", False), ("float32", False), ("float64", True)])
+def test_the_cameras_roll_turns_the_stripes_bands(precision, broken, monkeypatch):
+    """A striped sphere on the camera's axis, ambient only: a roll moves no silhouette and no light, only the
+    bands' edges, whose axis turns with the camera. The gradient of ``sum(w I)``, ``w`` the image less that
+    of 3 degrees more roll (an L2 loss's weights there), against central differences (measured: 0.1 % in
+    float64); with the axis held as a constant (negative control: the boundary term's axis without the
+    camera's derivative) it is 0."""
+    striped = {"center": [0.0, 0.0, 4.0], "radius": 1.0, "ambient": 1.0, "lambert": 0.0, "specular": 0.0,
+               "albedo": {"pattern": "stripes", "axis": [1.0, 0.3, 0.0], "count": 5, "low": 0.2, "high": 1.0}}
+    def rolled(precision):
+        return make_scene([striped], [], camera={"resolution": [20, 20], "roll": 10.0},
+                          render={"backend": "drjit", "samples": 64, "precision": precision})
+
+    scene = rolled("float64")
+    weights = reference.render(scene).image - reference.render(perturbed(scene, "camera.roll", 0, 3.0)).image
+    fd, spread = finite_difference(scene, "camera.roll", 0, (0.2, 0.4), weights)
+    assert spread < 0.02 * abs(fd), (fd, spread)
+    if broken:
+        monkeypatch.setattr(reference.drjit_backend.gradients.Geometry, "axis",
+                            lambda self, j, axis: tuple(float(a) for a in axis))
+    tensor = reference.drjit_backend.device.types(precision).Tensor(weights.astype(precision))
+    _, grads = reference.gradient(rolled(precision), lambda image: dr.sum(image * tensor, axis=None).array, ["camera.roll"])
+    if broken:
+        assert grads["camera.roll"] == 0.0
+    else:
+        assert abs(grads["camera.roll"] - fd) <= max(0.01 * abs(fd), spread), (grads["camera.roll"], fd, spread)
 
 
 def test_every_curves_points_are_its_own_nodes_whatever_its_light():

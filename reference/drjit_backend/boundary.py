@@ -119,11 +119,11 @@ def shadow(sx, sy, values, curve):
 
 
 def band(sx, sy, values, curve):
-    """``n.axis - u``: > 0 on the band side of larger ``n.axis``."""
+    """``n.axis - u``: > 0 on the band side of larger ``n.axis`` (the axis turns with the camera's angles)."""
     (k,) = curve.spheres
     axis, u = curve.band
     _, n = _surface(sx, sy, values, k)
-    return dot(n, axis) - u
+    return dot(n, values.axis(k, axis)) - u
 
 
 def terminator(sx, sy, values, curve):

@@ -80,6 +80,7 @@ class Geometry:
     """The camera-space spheres and lights of ``moved`` as float64 Dr.Jit values (opaque: one kernel whatever
     the scene), for the boundary term's curves (:mod:`reference.drjit_backend.boundary`); ``carried`` adds
     gradients, per ``(name, index)``: ``center``, ``radius`` (spheres), ``direction``, ``position`` (lights),
+    ``axis`` (a stripe pattern's, indexed ``(sphere, its camera-space axis)``: the camera's angles turn it),
     each a list of values or a function that makes it, called where a curve first asks (a camera move
     carries every sphere's, and a scene's curves touch few of them)."""
 
@@ -104,6 +105,10 @@ class Geometry:
 
     def radius(self, j):
         return self._value("radius", j, (self.moved.spheres[j].radius,))[0]
+
+    def axis(self, j, axis):
+        """Sphere ``j``'s stripe axis ``axis`` (camera space, as ``moved`` has it)."""
+        return tuple(self._value("axis", (j, tuple(axis)), axis))
 
     def light(self, index):
         light = self.moved.lights[index]
@@ -136,10 +141,6 @@ class Parameters:
             for v in variable:
                 dr.enable_grad(v)
             self.variables[field.strip()] = variable
-        turned = [f"camera.{name}" for name in ANGLES if f"camera.{name}" in self.variables]
-        if turned and any(isinstance(channel, Stripes) for sphere in scene.spheres for channel in sphere.albedo):
-            raise SceneError(scene.source, turned[0], "not differentiable on a scene with stripes (their bands' "
-                             "axes turn with the camera, and the kernel takes them as constants)")
 
     def _get(self, field, default):
         return self.variables.get(field, default)
@@ -211,6 +212,7 @@ class Parameters:
         dtype = np.dtype(np.float64)
         point, direction = self._camera_move(T64, dtype)
         camera = self._camera_free()
+        turned = any(f"camera.{name}" in self.variables for name in ANGLES)
         carried = {}  # (name, index) -> a function making the gradient's part, called for the curves' spheres only
 
         def part(transform, field, value):
@@ -222,6 +224,10 @@ class Parameters:
                 carried[("center", j)] = part(point, field, sphere.center)
             if f"spheres[{j}].radius" in self.variables:
                 carried[("radius", j)] = part(lambda r: [T64.Float(r[0])], f"spheres[{j}].radius", (sphere.radius,))
+            if turned:  # a band's edge turns with the axis (inside a band the albedo is constant: no interior part)
+                for world, seen in zip(sphere.albedo, moved.spheres[j].albedo):
+                    if isinstance(world, Stripes):  # the axis is no field: its world value, opaque
+                        carried[("axis", (j, tuple(seen.axis)))] = part(direction, "", world.axis)
         for index, light in enumerate(self.scene.lights):
             for name, transform, value in (("direction", direction, light.direction),
                                            ("position", point, light.position)):
@@ -349,7 +355,7 @@ def gradient(scene: Scene, loss, fields, *, where: str | None = None, boundary: 
         ``.albedo`` (constant), ``.ambient``, ``.lambert``, ``.specular``;
         ``lights[i].color``, ``.intensity``, ``.direction``, ``.position``;
         ``camera.specular_exponent``, ``camera.position``, ``camera.yaw``,
-        ``.pitch``, ``.roll`` (degrees; not on a scene with stripes); or one component of a list field
+        ``.pitch``, ``.roll`` (degrees; a stripe pattern's axis turns with them); or one component of a list field
         (``spheres[0].center[0]``). World space, as in the scene file; a
         direction's derivative is that of the normalised direction.
     boundary : bool
