@@ -479,6 +479,35 @@ def test_the_cameras_roll_turns_the_stripes_bands(precision, broken, monkeypatch
         assert abs(grads["camera.roll"] - fd) <= max(0.01 * abs(fd), spread), (grads["camera.roll"], fd, spread)
 
 
+def test_the_boundary_term_through_the_culling_grids_is_the_unrolled_kernels():
+    """Past :data:`~reference.drjit_backend.kernel.UNROLLED_SPHERES` spheres the render finds its hits
+    through the culling grids and the boundary term's shading loops over every sphere: forced past it on a
+    scene of three spheres and both kinds of light (the loops' labels in the launched kernels' code), every
+    geometric field's gradient is the unrolled kernels' to 1e-12."""
+    import re
+    from unittest import mock
+
+    from reference.drjit_backend import kernel
+
+    third = {"center": [-0.6, 0.4, 5.0], "radius": 0.4, "albedo": [0.3, 0.7, 0.5]}
+    scene = scene_of([FRONT, BACK, third], [SUN, LAMP], size=20, samples=4)
+    fields = ["spheres[0].center", "spheres[0].radius", "spheres[2].center", "lights[0].direction",
+              "lights[1].position"]
+    _, unrolled = reference.gradient(scene, total, fields)
+    was = dr.flag(dr.JitFlag.KernelHistory)
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    dr.kernel_history()
+    try:
+        with mock.patch.object(kernel, "UNROLLED_SPHERES", 0):
+            _, culled = reference.gradient(scene, total, fields)
+        code = "".join(k["ir"].getvalue() for k in dr.kernel_history() if k["type"] == dr.KernelType.JIT)
+    finally:
+        dr.set_flag(dr.JitFlag.KernelHistory, was)
+    assert re.search("footprint boxes", code) and re.search("every sphere", code)
+    for field in fields:
+        np.testing.assert_allclose(culled[field], unrolled[field], rtol=1e-12, atol=0)
+
+
 def test_every_curves_points_are_its_own_nodes_whatever_its_light():
     """A curve's ``points_at``, which places its junctions and their stretches after its nodes are made, gives
     back its nodes at their angles: for every kind of curve, and for the shadow edges of each of two lights
