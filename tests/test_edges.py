@@ -451,32 +451,43 @@ def test_the_cameras_angles_turn_every_curve_on_a_striped_sphere():
     check(scene, [("camera.yaw", 0), ("camera.pitch", 0)], steps=(0.2, 0.4), loss=loss, weights=weights)
 
 
+#: Striped spheres lit by their ambient weight alone: per case the sphere, its stripes' axis and count, the
+#: camera's angles, and the angle differentiated. On the camera's axis a roll moves no silhouette, only the
+#: bands; off it, a pitch moves both (a probe's scene, rounded).
+AMBIENT_STRIPES = {"roll, on the axis": ((0.0, 0.0, 4.0), 1.0, (1.0, 0.3, 0.0), 5, {"roll": 10.0}, "camera.roll"),
+                   "pitch, off the axis": ((-0.01, 0.24, 4.0), 0.81, (0.414, -0.899, 0.139), 6,
+                                           {"roll": -28.5, "yaw": 1.7}, "camera.pitch")}
+
+
 @pytest.mark.parametrize("precision, broken", [("float64", False), ("float32", False), ("float64", True)])
-def test_the_cameras_roll_turns_the_stripes_bands(precision, broken, monkeypatch):
-    """A striped sphere on the camera's axis, ambient only: a roll moves no silhouette and no light, only the
-    bands' edges, whose axis turns with the camera. The gradient of ``sum(w I)``, ``w`` the image less that
-    of 3 degrees more roll (an L2 loss's weights there), against central differences (measured: 0.1 % in
-    float64); with the axis held as a constant (negative control: the boundary term's axis without the
-    camera's derivative) it is 0."""
-    striped = {"center": [0.0, 0.0, 4.0], "radius": 1.0, "ambient": 1.0, "lambert": 0.0, "specular": 0.0,
-               "albedo": {"pattern": "stripes", "axis": [1.0, 0.3, 0.0], "count": 5, "low": 0.2, "high": 1.0}}
-    def rolled(precision):
-        return make_scene([striped], [], camera={"resolution": [20, 20], "roll": 10.0},
+@pytest.mark.parametrize("case", sorted(AMBIENT_STRIPES))
+def test_the_cameras_angles_turn_the_stripes_bands(case, precision, broken, monkeypatch):
+    """A striped sphere lit by its ambient weight alone (:data:`AMBIENT_STRIPES`): the camera's angle turns
+    the bands' axis with the universe. The gradient of ``sum(w I)``, ``w`` the image less that of the angle
+    3 degrees larger (an L2 loss's weights there), against central differences (measured: 0.12 % and 0.07 %,
+    in both precisions). With the axis held as a constant (negative control: the boundary term's axis
+    without the camera's derivative) the roll's gradient is 0 and the pitch's 8.5 % off."""
+    centre, radius, axis, count, angles, field = AMBIENT_STRIPES[case]
+    striped = {"center": list(centre), "radius": radius, "ambient": 1.0, "lambert": 0.0, "specular": 0.0,
+               "albedo": {"pattern": "stripes", "axis": list(axis), "count": count, "low": 0.2, "high": 1.0}}
+
+    def turned(precision):
+        return make_scene([striped], [], camera={"resolution": [20, 20], **angles},
                           render={"backend": "drjit", "samples": 64, "precision": precision})
 
-    scene = rolled("float64")
-    weights = reference.render(scene).image - reference.render(perturbed(scene, "camera.roll", 0, 3.0)).image
-    fd, spread = finite_difference(scene, "camera.roll", 0, (0.2, 0.4), weights)
+    scene = turned("float64")
+    weights = reference.render(scene).image - reference.render(perturbed(scene, field, 0, 3.0)).image
+    fd, spread = finite_difference(scene, field, 0, (0.2, 0.4), weights)
     assert spread < 0.02 * abs(fd), (fd, spread)
     if broken:
         monkeypatch.setattr(reference.drjit_backend.gradients.Geometry, "axis",
                             lambda self, j, axis: tuple(float(a) for a in axis))
     tensor = reference.drjit_backend.device.types(precision).Tensor(weights.astype(precision))
-    _, grads = reference.gradient(rolled(precision), lambda image: dr.sum(image * tensor, axis=None).array, ["camera.roll"])
+    _, grads = reference.gradient(turned(precision), lambda image: dr.sum(image * tensor, axis=None).array, [field])
     if broken:
-        assert grads["camera.roll"] == 0.0
+        assert abs(grads[field] - fd) > 0.05 * abs(fd), (grads[field], fd)
     else:
-        assert abs(grads["camera.roll"] - fd) <= max(0.01 * abs(fd), spread), (grads["camera.roll"], fd, spread)
+        assert abs(grads[field] - fd) <= max(0.01 * abs(fd), spread), (grads[field], fd, spread)
 
 
 def test_the_boundary_term_through_the_culling_grids_is_the_unrolled_kernels():
