@@ -1143,6 +1143,27 @@ MET = ({"center": [-0.25346123382716956, -0.18042277237495025, 4.588558373261279
        {"direction": [-0.4737185939286712, 0.3190725638730789, -0.820843098740376]})
 
 
+def test_a_sphere_wholly_behind_another_cuts_nothing_of_its_correction(monkeypatch):
+    """:func:`boundary._seen_near` leaves out a sphere whose nearest point is farther than all of sphere
+    ``k``: it neither hides ``k`` nor meets it. The table's background is wholly behind its front sphere,
+    which is not wholly behind the background; on :data:`PASSING` (the far sphere wholly behind the near
+    one), the near sphere's radius moves by 1.3e-7 of itself when the far sphere's silhouette cuts its
+    correction's pieces too (within 1e-6: the cuts it took bent nothing)."""
+    from reference.camera import move_universe
+    from validation.edge_gradients import table_scene
+
+    moved = move_universe(table_scene(16, 1))
+    assert boundary._seen_near(moved, 0) == [] and boundary._seen_near(moved, 1) == [0]
+    scene = scene_of(list(PASSING[:2]), [PASSING[2]], size=20, samples=4)
+    assert boundary._seen_near(move_universe(scene), 0) == []
+    _, ours = reference.gradient(scene, total, ["spheres[0].radius"])
+    seen = boundary._seen_near
+    monkeypatch.setattr(boundary, "_seen_near", lambda moved, k: [j for j in range(len(moved.spheres)) if j != k])
+    _, cut = reference.gradient(scene, total, ["spheres[0].radius"])
+    assert seen(move_universe(scene), 1) == [0]
+    assert abs(ours["spheres[0].radius"] - cut["spheres[0].radius"]) <= 1e-6 * abs(cut["spheres[0].radius"])
+
+
 @pytest.mark.parametrize("broken", [False, True])
 @pytest.mark.parametrize("case", ["a kink passes behind a silhouette", "two spheres meet"])
 def test_the_corrections_rows_are_cut_where_its_integrand_bends_across_them(case, broken, monkeypatch):

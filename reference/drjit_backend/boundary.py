@@ -1305,8 +1305,10 @@ def _meeting(moved, k: int) -> list:
 
 
 def _seen_near(moved, k: int) -> list:
-    """The spheres other than ``k`` whose image may meet sphere ``k``'s: the cones from the camera around them
-    overlap (a sphere around the camera's point, or behind it, always counts)."""
+    """The spheres other than ``k`` whose image may meet sphere ``k``'s, and which may hide it or meet it: the
+    cones from the camera around them overlap (a sphere around the camera's point, or behind it, always
+    counts), and the sphere's nearest point is not farther than sphere ``k``'s farthest (a sphere wholly
+    behind ``k`` neither hides it nor meets it, and its silhouette bends nothing of ``k``'s correction)."""
     centre = np.array([sphere.center for sphere in moved.spheres], np.float64)
     radius = np.array([sphere.radius for sphere in moved.spheres], np.float64)
     distance = np.linalg.norm(centre, axis=1)
@@ -1315,6 +1317,7 @@ def _seen_near(moved, k: int) -> list:
         between = np.arccos(np.clip(centre @ centre[k] / (distance * distance[k]), -1, 1))
     near = (between <= half + half[k]) | (distance <= radius) | (distance[k] <= radius[k]) \
         | (centre[:, 2] <= radius) | ~np.isfinite(between)
+    near &= ~(distance - radius > distance[k] + radius[k])
     near[k] = False
     return np.flatnonzero(near).tolist()
 
