@@ -9,6 +9,7 @@ that the spread itself is under 2 % (else the check could not fail).
 """
 
 import platform
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -1141,6 +1142,22 @@ MET = ({"center": [-0.25346123382716956, -0.18042277237495025, 4.588558373261279
        {"center": [-0.16350944541631698, -0.2799481143083427, 4.647228246918009], "radius": 0.5510883969711133,
         "albedo": [0.3, 0.7, 0.5], "ambient": 0.1},
        {"direction": [-0.4737185939286712, 0.3190725638730789, -0.820843098740376]})
+
+
+@pytest.mark.parametrize("toward", [(0.5, 0.6, -1.0), (0.5, 0.6, 1.0)])
+def test_a_shadow_only_past_its_receivers_terminator_is_no_curve(toward):
+    """:func:`boundary._may_cast`: the table's background can shade its front sphere only past the front
+    sphere's terminator (the light comes from the camera's side), where ``lit`` is false anyway, so the
+    background casts no curve on it; with the light from behind the background (the control) it does, and
+    the front sphere casts none on the background's lit side."""
+    from reference.camera import move_universe
+    from validation.edge_gradients import table_scene
+
+    scene = table_scene(16, 1)
+    moved = move_universe(replace(scene, lights=(replace(scene.lights[0], direction=toward),)))
+    geometry = [(np.asarray(s.center, np.float64), float(s.radius)) for s in moved.spheres]
+    cast = {spec.spheres for spec in boundary._shadow_specs(moved, {0, 1}, {0}, geometry)}
+    assert cast == ({(0, 1)} if toward[2] < 0 else {(1, 0)})
 
 
 def test_a_sphere_wholly_behind_another_cuts_nothing_of_its_correction(monkeypatch):

@@ -357,11 +357,14 @@ def _unique(specs):
 
 def _may_cast(cj, rj, ck, rk, direction, position):
     """Whether blocker ``j``'s shadow can fall on receiver ``k``: their discs seen along the light meet, and
-    ``k`` does not lie wholly toward the light from ``j``."""
+    ``k`` does not lie wholly toward the light from ``j``; for a directional light, on ``k``'s lit side (past
+    its terminator ``lit`` is false whatever blocks the light, and a shadow there is no edge): a lit point
+    ``c_k + r_k n`` (``n.l > 0``) lies farther toward the light than ``c_k``, and ``j`` blocks its ray only
+    if ``j`` reaches beyond it, so only if ``j`` reaches beyond ``c_k``: ``(c_j - c_k).l + r_j > 0``."""
     if position is None:
         gap = ck - cj
         along = gap @ direction
-        return bool(np.linalg.norm(gap - along * direction) < rj + rk and along < rj + rk)
+        return bool(np.linalg.norm(gap - along * direction) < rj + rk and along < rj)
     a, b = cj - position, ck - position
     da, db = np.linalg.norm(a), np.linalg.norm(b)
     if db <= rk or da <= rj:
