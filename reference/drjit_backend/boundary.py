@@ -383,10 +383,15 @@ class Shading:
     def __init__(self, moved, numerics: str | None = None):
         self.scene = replace(moved, render=replace(moved.render, precision="float64", post=(),
                                                    numerics=numerics or moved.render.numerics))
-        self.spheres = SphereArrays(self.scene, np.float64)
         self.numerics = numerics_for(self.scene.render.numerics)
         self.scale = dynamic_range.dynamic_range_scale(self.scene.render, len(self.scene.lights))
         self._kernel = {}  # per array types, the scene's values as the kernel reads them (:meth:`kernel_values`)
+
+    @functools.cached_property
+    def spheres(self) -> SphereArrays:
+        """The scene's spheres as NumPy's shading reads them (:meth:`at`), made where first asked: a gradient
+        shades by the kernel alone (:meth:`kernel_at`)."""
+        return SphereArrays(self.scene, np.float64)
 
     def at(self, s) -> np.ndarray:
         """The radiance at the rays ``s`` (``(K, 2)`` slopes): ``(K, 3)``.
