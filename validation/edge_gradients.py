@@ -548,8 +548,10 @@ def _cosine_nodes(count: int):
 
 
 def _curve_points(moved):
-    """Per curve of ``moved`` (a camera-space scene of spheres and lights, no stripes): a function from angles
-    to its camera-space points (the silhouettes, and with shadows every shadow edge and terminator)."""
+    """Per curve of ``moved`` (a camera-space scene of spheres and lights): a function from angles to its
+    camera-space points (the silhouettes, the circles where two spheres meet, the stripes' band edges, and
+    with shadows every shadow edge and terminator)."""
+    from reference.albedo import Stripes
     from reference.equations import edges
 
     centre = [np.asarray(s.center, np.float64) for s in moved.spheres]
@@ -558,6 +560,15 @@ def _curve_points(moved):
     for c, r in zip(centre, radius):
         if c @ c > r * r:
             out.append(lambda phi, k=edges.tangency_circle((0.0, 0.0, 0.0), c, r): edges.circle_points(*k, phi))
+    for i in range(len(centre)):
+        for j in range(i + 1, len(centre)):
+            met = edges.intersection_circle(centre[i], radius[i], centre[j], radius[j])
+            if met is not None:
+                out.append(lambda phi, k=met: edges.circle_points(*k, phi))
+    for c, r, sphere in zip(centre, radius, moved.spheres):
+        for axis, count in {(tuple(a.axis), a.count) for a in sphere.albedo if isinstance(a, Stripes)}:
+            for u in edges.band_edges(count):
+                out.append(lambda phi, k=edges.band_circle(c, r, axis, u): edges.circle_points(*k, phi))
     if not moved.render.shadows:
         return out
     for light in moved.lights:
@@ -701,8 +712,7 @@ def edge_integrals(scene, rows: int = 12, nodes: int = 6) -> np.ndarray:
     the step where the lattice's (a step must move an edge across many of its
     points) cannot, as at a silhouette's extreme a fraction of a pixel inside
     a pixel. Radiance: the renderer's
-    (:class:`reference.drjit_backend.boundary.Shading`), in float64. Spheres
-    apart (no intersecting pair) and without stripes.
+    (:class:`reference.drjit_backend.boundary.Shading`), in float64.
     """
     from reference import camera as camera_rays
     from reference.drjit_backend.boundary import Shading
