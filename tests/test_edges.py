@@ -126,6 +126,110 @@ def silhouette_area(centre, r):
     return float(np.sum(w * np.pi / 2 * width(m - h * np.cos(t)) * h * np.sin(t)))
 
 
+def band_side_areas(centre, r, axis, points=100_000):
+    """The areas, in the plane of ray slopes, of a sphere's silhouette and of the part of it where the near
+    hit's ``n.axis > 0`` (the band edge ``u = 0``, a great circle), as polygons of ``points`` vertices (the
+    shoelace formula): the silhouette's circle, and the great circle's near-side arc (where the sphere faces
+    the camera), its ends where it crosses the rim found by bisection, closed along the silhouette on the
+    arc's side."""
+    from reference.equations import edges
+
+    centre, axis = np.asarray(centre, np.float64), np.asarray(axis, np.float64)
+
+    def image(p):
+        return p[:, :2] / p[:, 2:]
+
+    def area(q):
+        return 0.5 * abs(np.sum(q[:, 0] * np.roll(q[:, 1], -1) - np.roll(q[:, 0], -1) * q[:, 1]))
+
+    rim = edges.tangency_circle((0.0, 0.0, 0.0), centre, r)
+    band = edges.band_circle(centre, r, axis, 0.0)
+
+    def near(phi):  # the band circle's points where the sphere faces the camera: (p - c).p < 0
+        p = edges.circle_points(*band, phi)
+        return np.einsum("kc,kc->k", p - centre, p) < 0
+
+    phi = np.linspace(0, 2 * np.pi, 4096, endpoint=False)
+    seen = near(phi)
+    ends = []
+    for i in np.flatnonzero(seen != np.roll(seen, 1)):  # bisect between phi[i - 1] and phi[i]
+        lo, hi = phi[i] - (phi[1] - phi[0]), phi[i]
+        for _ in range(60):
+            middle = (lo + hi) / 2
+            lo, hi = (lo, middle) if near(np.array([middle]))[0] == seen[i] else (middle, hi)
+        ends.append((hi, seen[i]))
+    start = next(phi for phi, entering in ends if entering)
+    stop = next(phi for phi, entering in ends if not entering)
+    arc = edges.circle_points(*band, np.linspace(start, stop + (2 * np.pi if stop < start else 0), points))
+    middle, radius, normal = rim
+    u = arc[0] - middle
+    u /= np.linalg.norm(u)
+    w = np.cross(normal / np.linalg.norm(normal), u)
+    turn = np.arctan2((arc[-1] - middle) @ w, (arc[-1] - middle) @ u)  # from the arc's start to its end
+    closing = []
+    for way in (turn - 2 * np.pi * np.sign(turn), turn):  # back from the arc's end to its start, either way
+        t = np.linspace(way, 0, points)
+        ring = middle + radius * (np.cos(t)[:, None] * u + np.sin(t)[:, None] * w)
+        closing.append((((ring[points // 2] - centre) / r) @ axis, ring))
+    ring = max(closing, key=lambda side: side[0])[1]  # the way round on the side n.axis > 0
+    circle = edges.circle_points(*rim, np.linspace(0, 2 * np.pi, points, endpoint=False))
+    return area(image(circle)), area(np.concatenate([image(arc), image(ring)]))
+
+
+#: A sphere lit by its ambient weight alone, in two bands (albedo 0.2 where ``n.axis > 0``, 1 below) whose
+#: axis is 20 degrees from the sphere's direction toward the camera: the bands' edge, a great circle,
+#: crosses the rim obliquely, and its image runs close to the silhouette (a probe's sphere).
+OBLIQUE = {"center": [-0.23016321449919985, 0.29049616335145423, 5.26261434547538], "radius": 0.6042826022174581,
+           "ambient": 1.0, "lambert": 0.0,
+           "albedo": {"pattern": "stripes", "axis": [0.38268991494507254, -0.0517428469170819, -0.9224267487406514],
+                      "count": 2, "low": 0.2, "high": 1.0}}
+
+
+@pytest.mark.parametrize("broken", [None, "sides", "spans"])
+def test_a_bands_edge_across_the_rim_moves_as_its_areas(broken, monkeypatch):
+    """The image's sum of :data:`OBLIQUE` is ``(L_- A + (L_+ - L_-) A_+)/|p|`` per channel (``A`` the
+    silhouette's area, ``A_+`` its part where ``n.axis > 0``, :func:`band_side_areas`): its derivative in the
+    centre, by differences of the areas at 1e-5, against ours to 1e-3 of the largest component (measured:
+    3.5e-5; the silhouette's and the band's parts, -41 and 41 in x, cancel to 0.7). Negative controls: the
+    jumps' sides at the whole :data:`~reference.drjit_backend.boundary.SIDE` up to the rim (a stretch of the
+    band's edge by the silhouette took a jump of 0: 9.3e-3), or the band's nodes over its whole circle, the
+    stretch past the rim dropped (the end's arcs too long or short: 6.3e-3). The edge-following reference
+    gives the areas' derivative to 1e-5 (measured: 1.7e-7)."""
+    from reference.camera import move_universe
+
+    scene = make_scene([OBLIQUE], [], camera={"resolution": [20, 20]}, render={"backend": "drjit", "samples": 16})
+    shading = boundary.Shading(move_universe(scene))
+    centre, axis = np.array(OBLIQUE["center"]), np.array(OBLIQUE["albedo"]["axis"])
+    view = -centre / np.linalg.norm(centre)
+    across = axis - (axis @ view) * view
+    # the near points whose normals are the sphere's toward the camera (n.axis = cos 20 degrees) and 80 degrees
+    # from it away from the axis (n.axis = -0.17): the three channels' radiance on either side
+    sides = [view, np.cos(np.radians(80)) * view - np.sin(np.radians(80)) * across / np.linalg.norm(across)]
+    plus, minus = (shading.at((centre + OBLIQUE["radius"] * n)[None, :2] / (centre + OBLIQUE["radius"] * n)[2]).sum()
+                   for n in sides)
+    h, exact = 1e-5, []
+    for k in range(3):
+        sums = []
+        for sign in (1, -1):
+            moved = centre.copy()
+            moved[k] += sign * h
+            disc, part = band_side_areas(moved, OBLIQUE["radius"], axis)
+            sums.append((minus * disc + (plus - minus) * part) / boundary.edges.pixel_area(move_universe(scene).camera))
+        exact.append((sums[0] - sums[1]) / (2 * h))
+    if broken == "sides":
+        monkeypatch.setattr(boundary, "sides", lambda curve, s, normal, side, spheres: np.full(len(s), float(side)))
+    elif broken == "spans":
+        spans = boundary._spans
+        monkeypatch.setattr(boundary, "_spans", lambda spec, ends, cast: spans(spec, ends, cast)
+                            if spec.cast is not None else [spec])
+    ours = reference.gradient(scene, total, ["spheres[0].center"])[1]["spheres[0].center"]
+    error = np.abs(ours - exact).max() / np.abs(exact).max()
+    assert error > 3e-3 if broken else error <= 1e-3, (ours, exact)
+    if not broken:  # the edge-following reference, which cuts at the band's edge, as the areas
+        following = [edge_difference(scene, "spheres[0].center", k)[0] for k in range(3)]
+        np.testing.assert_allclose(following, exact, rtol=0, atol=1e-5 * np.abs(exact).max())
+
+
 @pytest.mark.parametrize("precision", ["float64", "float32"])
 def test_a_flat_spheres_silhouette_moves_as_its_area_grows(precision):
     """An ambient-only sphere on black: the image's sum is the silhouette's area in pixels, whose derivative
@@ -727,6 +831,29 @@ RIMMED = ([{"center": [0.01657676014553583, 0.1411233115706383, 5.00379840718907
            {"center": [0.07289595071158605, 0.0223173374833463, 9.669495516027077], "radius": 3.7429090030398706,
             "albedo": [0.5, 0.7, 0.6], "ambient": 0.1}],
           [{"direction": [0.12554725778756712, -0.9309689133202532, -0.3428334413287728]}])
+
+
+@pytest.mark.slow
+def test_curves_that_end_at_a_rim_against_the_edge_following_reference(monkeypatch):
+    """:data:`TRIPLE` at 64^2 samples, the ramp's loss: the circle where its first two spheres meet, the
+    second's band edge and the shadow edges cast on both end where they cross a rim. The second sphere's
+    centre in ``y`` and its radius within 0.5 % of the edge-following reference, central differences of the
+    pixel integrals (measured: 8e-5 and 4e-5). With the jumps' sides at the whole
+    :data:`~reference.drjit_backend.boundary.SIDE` up to the rims (a negative control, as before
+    :func:`~reference.drjit_backend.boundary.sides`) they were 1.5 % and 0.8 % off."""
+    scene = probe_scene(list(TRIPLE[:3]), TRIPLE[3])
+    scene = replace(scene, render=replace(scene.render, samples=64))
+    loss, weights = ramp(20)
+    fields = [("spheres[1].center", 1), ("spheres[1].radius", 0)]
+    exact = [edge_difference(scene, field, component, weights)[0] for field, component in fields]
+
+    def ours():
+        _, grads = reference.gradient(scene, loss, [field for field, _ in fields])
+        return np.array([np.atleast_1d(grads[field])[component] for field, component in fields])
+
+    np.testing.assert_allclose(ours(), exact, rtol=5e-3)
+    monkeypatch.setattr(boundary, "sides", lambda curve, s, normal, side, spheres: np.full(len(s), float(side)))
+    assert np.all(np.abs(ours() / exact - 1) > 5e-3)
 
 
 @pytest.mark.parametrize("broken", [False, True])

@@ -166,6 +166,15 @@ class _Spec:
         points = edges.circle_points(*self.circle, phi)
         return points if self.cast is None else edges.cast_from_light(points, *self.cast)
 
+    def shown(self, points):
+        """Whether each of its camera-space ``points`` (``(K, 3)``) is drawn: cast (finite), and on the near
+        side of every sphere the curve lies on (:func:`_near_side`)."""
+        drawn = np.all(np.isfinite(points), axis=1)
+        if self.on:
+            with np.errstate(invalid="ignore"):
+                drawn &= _near_side([self.on], [len(points)], edges.project(points), points[:, 2])
+        return drawn
+
 
 #: Rounds of :func:`_spans`, each cutting the interval around an end of a shadow edge in :data:`SECTIONS`: from
 #: the sketch's chord (a 256th of the circle), four place it to some 1e-12 of the angle.
@@ -173,10 +182,10 @@ SPAN_ROUNDS = 4
 
 
 def _spans(spec: _Spec, ends, cast) -> list:
-    """``spec`` as one spec per stretch of the circle that it is cast over, each with its span, where the
-    sketch's points (at the angles ``ends``, ``0`` to ``2 pi``; ``cast``, whether each is cast) show some
-    stretches and not all of it; else ``[spec]``. Each end is found by :data:`SPAN_ROUNDS` rounds that cut
-    the interval between a cast point and one that is not.
+    """``spec`` as one spec per stretch of the circle that it is drawn over (:meth:`_Spec.shown`), each with
+    its span, where the sketch's points (at the angles ``ends``, ``0`` to ``2 pi``; ``cast``, whether each
+    is drawn) show some stretches and not all of it; else ``[spec]``. Each end is found by
+    :data:`SPAN_ROUNDS` rounds that cut the interval between a drawn point and one that is not.
 
     A shadow edge ends where the light's rays from the blocker's terminator graze the receiver (its own
     terminator), and where the terminator enters the receiver (the two spheres meet). The midpoint rule
@@ -184,15 +193,17 @@ def _spans(spec: _Spec, ends, cast) -> list:
     last node's arc and the end: up to a node's arc where the jump times the velocity does not vanish (at a
     graze the cast point moves as the square root of the angle to the end), 5 % of a pixel's derivative.
     Over each span, in ``(1 - cos(phi/2))/2``, the nodes reach both ends and draw together toward them as
-    the square root takes away."""
+    the square root takes away. A curve on a sphere ends where it crosses the sphere's rim, onto its far
+    side: a band's edge 20 degrees from the rim, its nodes over the whole circle, took a node's arc too much
+    or too little there, 20 % of a centre's gradient whose parts cancel, and 2 % at 64 times the nodes."""
     change = np.flatnonzero(cast[1:] != cast[:-1])
-    if len(change) == 0:  # every point cast, or none
+    if len(change) == 0:  # every point drawn, or none
         return [spec]
-    lo, hi = ends[change], ends[change + 1]  # per end, the angles around it, cast at lo where cast[change]
+    lo, hi = ends[change], ends[change + 1]  # per end, the angles around it, drawn at lo where cast[change]
     inside = cast[change]
 
-    def past(phi):  # the cuts whose being cast differs from lo's
-        return np.all(np.isfinite(spec.points_at(phi.ravel())), axis=1).reshape(phi.shape) != inside[:, None]
+    def past(phi):  # the cuts whose being drawn differs from lo's
+        return spec.shown(spec.points_at(phi.ravel())).reshape(phi.shape) != inside[:, None]
 
     for _ in range(SPAN_ROUNDS):
         lo, hi = _narrowed(lo, hi, past)
@@ -220,8 +231,8 @@ def _nodes(specs: list, camera) -> list[Curve]:
     pixel = math.sqrt(edges.pixel_area(camera))
     _, ends = edges.midpoint_angles(256)
     points = _points(specs, [ends] * len(specs)).reshape(len(specs), len(ends), 3)
-    cast = np.all(np.isfinite(points), axis=2)
-    spanned = [_spans(spec, ends, cast[k]) if spec.cast is not None else [spec] for k, spec in enumerate(specs)]
+    spanned = [_spans(spec, ends, spec.shown(points[k])) if spec.cast is not None or spec.on else [spec]
+               for k, spec in enumerate(specs)]
     if any(len(group) != 1 or group[0] is not spec for group, spec in zip(spanned, specs)):  # again, over the spans
         specs = [each for group in spanned for each in group]
         points = _points(specs, [ends] * len(specs)).reshape(len(specs), len(ends), 3)
@@ -259,19 +270,25 @@ def _nodes(specs: list, camera) -> list[Curve]:
 
 
 def _near_side(on: list, count: list, s, z):
-    """Whether each node (ray slopes ``s``, depth ``z``; ``count[c]`` of them per curve, in order) lies on the
-    near side of every sphere its curve lies on (``on[c]``, ``(centre, r)`` each): the report's closer root
-    along its ray is its own point."""
+    """Whether each point of a sphere (ray slopes ``s``, depth ``z``; ``count[c]`` of them per curve, in
+    order) lies on the near side of every sphere its curve lies on (``on[c]``, ``(centre, r)`` each): the
+    report's closer root along its ray is its own point, the root below the two roots' middle ``(c.v)/(v.v)``
+    (``v = (x, y, 1)``). Where the roots meet, at the rim, the closer root carries a rounding of some 1e-8 of
+    the radius over some 1e-5 radians of a curve that crosses the rim; the middle none.
+
+    >>> s, z = np.array([[0.0, 0.0], [0.0, 0.0]]), np.array([3.0, 5.0])  # a sphere at z = 4: its near and far
+    >>> _near_side([(((0.0, 0.0, 4.0), 1.0),)], [2], s, z).tolist()
+    [True, False]
+    """
     keep = np.ones(len(s), bool)
     curve_of = np.repeat(np.arange(len(on)), count)
     for slot in range(max(len(spheres) for spheres in on)):  # the first sphere of each curve, then the second
         sphere = [spheres[slot] if len(spheres) > slot else None for spheres in on]
         rows = np.flatnonzero(np.array([each is not None for each in sphere])[curve_of])
         centre = np.array([each[0] if each else (0.0, 0.0, 0.0) for each in sphere], np.float64)[curve_of[rows]]
-        r = np.array([each[1] if each else 1.0 for each in sphere], np.float64)[curve_of[rows]]
+        x, y = s[rows, 0], s[rows, 1]
         with np.errstate(all="ignore"):
-            near = hit.hit_report(s[rows, 0], s[rows, 1], *centre.T, r)
-            keep[rows] &= np.abs(near - z[rows]) <= 1e-6 * r
+            keep[rows] &= z[rows] * (x * x + y * y + 1) < centre[:, 0] * x + centre[:, 1] * y + centre[:, 2]
     return keep
 
 
@@ -494,12 +511,59 @@ def _forced(T64, z, ids):
     return aligned(T64.Float, np.asarray(z, np.float64)), aligned(T64.UInt, np.asarray(ids, np.int64).astype(np.uint32))
 
 
+#: Which of a :class:`Curve`'s spheres it lies on, by kind (a silhouette lies on none: its sphere's side is
+#: shaded at its tangency point, :func:`jump_points`).
+ON = {"silhouette": slice(0, 0), "intersection": slice(0, 2), "shadow": slice(1, 2), "band": slice(0, 1),
+      "terminator": slice(0, 1)}
+#: The most times :func:`sides` quarters a point's distance.
+SIDE_ROUNDS = 40
+
+
+def sides(curve: Curve, s, normal, side: float, spheres) -> np.ndarray:
+    """The jumps' distance from ``curve`` at its points ``s`` (its ``normal`` there): ``side``, quartered
+    until the rays on either side meet every sphere of ``spheres`` (the scene's) that the curve lies on
+    (:data:`ON`; the discriminant > 0, at most :data:`SIDE_ROUNDS` times).
+
+    A curve on a sphere that ends at the sphere's silhouette (a band's edge, a shadow's edge or a
+    terminator that crosses the rim, a circle where two spheres meet) has its image tangent to the
+    silhouette there. Over a stretch next to the end, a point ``side`` along the curve's normal lies past
+    the silhouette, where the sphere is not hit: its jump was taken as 0, and a junction placed where
+    that stretch ends (a band's edge crossing the rim at 20 degrees lost 0.1 % of its part of a radius'
+    gradient, whatever the nodes: 5 % of a gradient whose parts cancel, against the pixel integrals'
+    differences).
+
+    A band's edge on a sphere at ``z = 4`` of radius 1, whose rim is at ``x = tan(asin(1/4)) = 0.2581989``
+    along ``y = 0``: at its middle, and 4e-7 inside the rim, where a quarter of 1e-6 stays inside.
+
+    >>> from types import SimpleNamespace as Sphere
+    >>> band = Curve("band", (0,), None, None, None, *[None] * 7)
+    >>> s, normal = np.array([[0.0, 0.0], [0.2581984897, 0.0]]), np.array([[1.0, 0.0], [1.0, 0.0]])
+    >>> sides(band, s, normal, 1e-6, [Sphere(center=(0.0, 0.0, 4.0), radius=1.0)]).tolist()
+    [1e-06, 2.5e-07]
+    """
+    out = np.full(len(s), float(side))
+    on = [spheres[j] for j in curve.spheres[ON[curve.kind]]]
+    for _ in range(SIDE_ROUNDS if on else 0):
+        past = np.zeros(len(s), bool)
+        for sphere in on:
+            for sign in (1, -1):
+                p = s + sign * out[:, None] * normal
+                with np.errstate(invalid="ignore"):  # a node off its curve has no normal: its jump is 0
+                    past |= edges.discriminant(*_camera_ray(p[:, 0], p[:, 1]), sphere.center, sphere.radius) <= 0
+        if not past.any():
+            break
+        out[past] /= 4
+    return out
+
+
 def jump_points(s, normal, side, rim, owner):
     """The rays whose radiance gives the jump across a curve at its points ``s`` (:func:`jumps`), and their
-    forced hits ``(z, ids)`` (-1: none; :meth:`Shading.kernel_at`): ``side`` along the curve's ``normal``
-    on either side, and where ``rim`` (per point: the ``z`` of a silhouette's tangency point on the sphere
-    ``owner``, NaN off a silhouette) is finite, the point itself, shaded at the tangency point."""
+    forced hits ``(z, ids)`` (-1: none; :meth:`Shading.kernel_at`): ``side`` (one, or per point: :func:`sides`)
+    along the curve's ``normal`` on either side, and where ``rim`` (per point: the ``z`` of a silhouette's
+    tangency point on the sphere ``owner``, NaN off a silhouette) is finite, the point itself, shaded at the
+    tangency point."""
     curved = np.flatnonzero(np.isfinite(rim))
+    side = np.broadcast_to(np.asarray(side, np.float64), len(s))[:, None]
     rays = np.concatenate([s + side * normal, s - side * normal, s[curved]])
     z, ids = np.zeros(len(rays)), np.full(len(rays), -1)
     z[2 * len(s):], ids[2 * len(s):] = rim[curved], owner[curved]
@@ -610,13 +674,16 @@ def junctions(shading, found, pairs, side, T64):
 
     def past(phi):  # (P, SECTIONS - 1): the cuts on the right node's side
         s, rim, owner = np.empty(phi.shape + (2,)), np.full(phi.shape, np.nan), np.full(phi.shape, -1)
+        normals, distance = np.repeat(normal, phi.shape[1], axis=0).reshape(phi.shape + (2,)), np.empty(phi.shape)
         for c in np.unique(curve_of):
             mine = curve_of == c
             points = found[c].points_at(phi[mine].ravel())
             s[mine] = edges.project(points).reshape(-1, phi.shape[1], 2)
+            distance[mine] = sides(found[c], s[mine].reshape(-1, 2), normals[mine].reshape(-1, 2), side,
+                                   shading.scene.spheres).reshape(-1, phi.shape[1])
             if found[c].kind == "silhouette":  # its sphere's side shaded at the tangency point (:func:`jumps`)
                 rim[mine], owner[mine] = points[:, 2].reshape(-1, phi.shape[1]), found[c].spheres[0]
-        here, (inner, outer) = _jumps_at(shading, s.reshape(-1, 2), np.repeat(normal, phi.shape[1], axis=0), side,
+        here, (inner, outer) = _jumps_at(shading, s.reshape(-1, 2), normals.reshape(-1, 2), distance.ravel(),
                                          rim.ravel(), owner.ravel(), T64)
         here = here.reshape(phi.shape + (3,))
         seen = np.zeros(phi.shape, bool)
@@ -732,9 +799,11 @@ def shade_boundary(found: Boundary, shading: Shading, T64) -> Boundary:
     rim = np.concatenate([curve.points_at(curve.phi)[:, 2] if curve.kind == "silhouette"
                           else np.full(len(curve.s), np.nan) for curve in curves_] or [np.zeros(0)])
     sphere = np.concatenate([np.full(len(curve.s), curve.spheres[0]) for curve in curves_] or [np.zeros(0, np.int64)])
+    side = np.concatenate([sides(curve, curve.s, normal, found.side, found.moved.spheres)
+                           for curve, (_, _, normal) in zip(curves_, found.normals)] or [np.zeros(0)])
     jumping, rims = jump_points(np.concatenate([curve.s for curve in curves_] or [np.zeros((0, 2))]),
                                 np.concatenate([normal for _, _, normal in found.normals] or [np.zeros((0, 2))]),
-                                found.side, rim, sphere)
+                                side, rim, sphere)
     silhouette = np.isfinite(rim)
     radiance, _, front = shading.kernel_at(jumping, T64, forced=rims)
     pairs = []

@@ -50,9 +50,9 @@ that each pixel's part of the curve is its own. Where the jump itself
 jumps along a curve (a silhouette passing behind another sphere, a shadow
 edge meeting a silhouette) the rule alone is off by up to a node's arc,
 ``1/K`` with ``K`` nodes, and the place is found by a search that cuts the node's arc in 256
-(:mod:`reference.drjit_backend.boundary`). A shadow edge that ends, where the light's rays graze the
-receiver, or where its blocker meets the receiver, runs over each stretch of its circle that is cast,
-from end to end. The error then falls faster than
+(:mod:`reference.drjit_backend.boundary`). A curve that ends (a shadow edge where the light's rays
+graze the receiver, or where its blocker meets the receiver; a curve on a sphere where it crosses the
+rim) runs over each stretch of its circle that is drawn, from end to end. The error then falls faster than
 ``1/K``: ``tests/test_edges.py`` measures about ``1/K^1.5`` (from 4 to 64
 nodes a pixel, by about 60), and below ``1e-4`` at the default 16.
 """
