@@ -119,10 +119,35 @@ def test_the_frozen_shading_replays_each_geometry_with_its_own_values():
         radiance, z, ids = shading.kernel_at(s, T64)
         np.testing.assert_array_equal(ids, shading.front(s)[1])
         np.testing.assert_allclose(radiance, shading.at(s), rtol=0, atol=1e-12)
-        recordings.append(kernel._radiance_at.n_recordings)
+        recordings.append(kernel.frozen_for(kernel.shape_of(shading.kernel_values(T64))).n_recordings)
         images.append(radiance)
     assert recordings[1:] == recordings[:1] * (len(SWEEP) - 1)
     assert all(np.abs(a - b).max() > 1e-3 for a, b in zip(images, images[1:]))  # the values did change it
+
+
+@pytest.mark.parametrize("first", ["shadows", "none"])
+def test_the_frozen_shading_of_scenes_that_differ_in_a_flag_is_each_ones_own(first):
+    """Two scenes that differ only in ``render.shadows``, shaded by the frozen kernel one after the other in
+    either order, each give NumPy's radiance (:class:`reference.drjit_backend.boundary.Shading`). Frozen
+    once for both, Dr.Jit 1.5 took the two for one shape (its arguments hold other Python bools too) and
+    replayed the first one's kernel for the second: 0.26 off in a ray's radiance."""
+    from reference.camera import move_universe
+    from reference.drjit_backend import boundary
+    from reference.drjit_backend.device import types
+
+    T64 = types("float64")
+    s = np.random.default_rng(4).uniform(-0.3, 0.3, (400, 2))
+    lit = make_scene([{"center": [0.0, -0.29, 4.14], "radius": 0.61}, {"center": [0.19, -0.08, 5.17], "radius": 0.65},
+                      {"center": [0.0, -0.3, 9.0], "radius": 4.0}],
+                     [{"position": [2.91, 1.86, -0.82]}], render={"shadows": True})  # no specular weight
+    scenes = {"shadows": lit, "none": replace(lit, render=replace(lit.render, shadows=False))}
+    order = [first] + [name for name in scenes if name != first]
+    radiance = {}
+    for name in order:
+        shading = boundary.Shading(move_universe(scenes[name]))
+        radiance[name] = shading.kernel_at(s, T64)[0]
+        np.testing.assert_allclose(radiance[name], shading.at(s), rtol=0, atol=1e-12)
+    assert np.abs(radiance["shadows"] - radiance["none"]).max() > 1e-3  # the flag does change the shading
 
 
 def test_a_gradient_called_again_compiles_no_variant_of_its_kernels():

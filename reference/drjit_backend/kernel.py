@@ -24,6 +24,8 @@ arrays and :data:`reference.drjit_backend.ops.DRJIT`, through the
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import math
 
 import drjit as dr
@@ -112,6 +114,16 @@ def trace(scene: CameraSpaceScene, T: Types, samples: int, params=None, *, filte
                   params is not None, filtered)
 
 
+#: The shapes of scene whose traced kernels are kept (:func:`_frozen`, :func:`frozen_for`).
+RECORDINGS = 64
+
+
+def _frozen(function):
+    """``function`` frozen (``dr.freeze``): its recordings, one per shape of its arguments, kept for the
+    :data:`RECORDINGS` last used; a new shape is traced again without a warning (each scene's layout is one)."""
+    return dr.freeze(function, limit=RECORDINGS, warn_after=RECORDINGS + 1)
+
+
 def radiance_at(values: dict, sx, sy, nudge=None, forced=None):
     """The kernel's radiance (before the dynamic-range scale) where the rays ``(sx, sy)`` first meet a sphere,
     and that hit, not yet evaluated: :func:`trace`'s nearest hit and shading at any rays (the boundary term's,
@@ -125,8 +137,40 @@ def radiance_at(values: dict, sx, sy, nudge=None, forced=None):
     ``values``: the scene's, as arrays (:func:`radiance_values`), made once for any number of calls. They
     are the arguments of a function traced once for each shape of the scene (its counts, kinds of light,
     weights that are 0, whole exponent) and replayed after (:func:`_radiance_at`, ``dr.freeze``): its
-    Python ran every call, 2 ms of a gradient's boundary term at 64 x 64."""
-    return _radiance_at(values, sx, sy, nudge, forced)
+    Python ran every call, 2 ms of a gradient's boundary term at 64 x 64. Each shape has a frozen function
+    of its own (:func:`frozen_for`)."""
+    return frozen_for(shape_of(values))(values, sx, sy, nudge, forced)
+
+
+def shape_of(value):
+    """What of :func:`radiance_values`' ``value`` is not an array, walked through its dicts, sequences and
+    dataclasses: its counts, flags, exponent, numerics and array types, which shape the traced code. The key
+    of :func:`frozen_for`: Dr.Jit 1.5's ``dr.freeze`` did not tell apart two calls whose arguments differ
+    in one of several Python bools (a dict of ``True``, ``False`` and a third bool was traced once for both
+    values of the third), and the boundary term's shading of a scene without shadows replayed that of one
+    with them (a radius 17 % off, after the other scene's gradient in the same process).
+
+    >>> shape_of({"count": 2, "shadows": True, "x": dr.llvm.Float([1.0]), "numerics": "report"})
+    (('count', 2), ('shadows', True), ('x', <class 'drjit.llvm.Float'>), ('numerics', 'report'))
+    """
+    if isinstance(value, type):
+        return value
+    if dr.is_array_v(value):
+        return type(value)
+    if isinstance(value, dict):
+        return tuple((key, shape_of(item)) for key, item in value.items())
+    if isinstance(value, (list, tuple)):
+        return (type(value), *(shape_of(item) for item in value))
+    if dataclasses.is_dataclass(value):
+        return (type(value), *(shape_of(getattr(value, field.name)) for field in dataclasses.fields(value)))
+    return value
+
+
+@functools.lru_cache(maxsize=RECORDINGS)
+def frozen_for(shape):
+    """:func:`_radiance_at` frozen (:func:`_frozen`) for one ``shape`` of scene (:func:`shape_of`), made at
+    its first call; the :data:`RECORDINGS` last used kept."""
+    return _frozen(_radiance_at)
 
 
 def radiance_values(scene: CameraSpaceScene, T: Types) -> dict:
@@ -139,19 +183,8 @@ def radiance_values(scene: CameraSpaceScene, T: Types) -> dict:
             "numerics": scene.render.numerics, "shadows": bool(scene.render.shadows)}
 
 
-def _frozen(function):
-    """``function`` frozen (``dr.freeze``): its recordings, one per shape of its arguments, kept for the
-    :data:`RECORDINGS` last used; a new shape is traced again without a warning (each scene's layout is one)."""
-    return dr.freeze(function, limit=RECORDINGS, warn_after=RECORDINGS + 1)
-
-
-#: The shapes of scene whose traced kernels a frozen function keeps (:func:`_frozen`).
-RECORDINGS = 64
-
-
-@_frozen
 def _radiance_at(values: dict, sx, sy, nudge, forced):
-    """:func:`radiance_at`, frozen."""
+    """:func:`radiance_at`'s body, frozen once per shape of scene (:func:`frozen_for`)."""
     T, formulas = values["types"], numerics_for(values["numerics"], DRJIT)
     spheres = Spheres(values["columns"], T)
     if spheres.count <= UNROLLED_SPHERES:
