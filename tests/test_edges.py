@@ -230,6 +230,80 @@ def test_a_bands_edge_across_the_rim_moves_as_its_areas(broken, monkeypatch):
         np.testing.assert_allclose(following, exact, rtol=0, atol=1e-5 * np.abs(exact).max())
 
 
+def seen_area(centre, r, other, other_r, points=200_000):
+    """The area, in the plane of ray slopes, of the part of a sphere's silhouette that a large sphere it meets
+    (``other``) leaves seen, as a polygon (the shoelace formula): the circle where they meet over its stretch
+    on the sphere's near side (its ends found by bisection), closed along the silhouette's stretch outside
+    the other sphere."""
+    from reference.equations import edges
+
+    centre, other = np.asarray(centre, np.float64), np.asarray(other, np.float64)
+
+    def image(p):
+        return p[:, :2] / p[:, 2:]
+
+    met = edges.intersection_circle(centre, r, other, other_r)
+
+    def near(phi):
+        p = edges.circle_points(*met, phi)
+        return np.einsum("kc,kc->k", p - centre, p) < 0
+
+    phi = np.linspace(0, 2 * np.pi, 4096, endpoint=False)
+    seen = near(phi)
+    ends = []
+    for i in np.flatnonzero(seen != np.roll(seen, 1)):
+        lo, hi = phi[i] - (phi[1] - phi[0]), phi[i]
+        for _ in range(60):
+            middle = (lo + hi) / 2
+            lo, hi = (lo, middle) if near(np.array([middle]))[0] == seen[i] else (middle, hi)
+        ends.append((hi, seen[i]))
+    start = next(phi for phi, entering in ends if entering)
+    stop = next(phi for phi, entering in ends if not entering)
+    arc = edges.circle_points(*met, np.linspace(start, stop + (2 * np.pi if stop < start else 0), points))
+    middle, radius, normal = edges.tangency_circle((0.0, 0.0, 0.0), centre, r)
+    u = arc[0] - middle
+    u /= np.linalg.norm(u)
+    w = np.cross(normal / np.linalg.norm(normal), u)
+    turn = np.arctan2((arc[-1] - middle) @ w, (arc[-1] - middle) @ u)
+    for way in (turn - 2 * np.pi * np.sign(turn), turn):  # back from the arc's end to its start, outside
+        t = np.linspace(way, 0, points)
+        ring = middle + radius * (np.cos(t)[:, None] * u + np.sin(t)[:, None] * w)
+        if np.linalg.norm(ring[points // 2] - other) > other_r:
+            q = np.concatenate([image(arc), image(ring)])
+            return 0.5 * abs(np.sum(q[:, 0] * np.roll(q[:, 1], -1) - np.roll(q[:, 0], -1) * q[:, 1]))
+    raise AssertionError("no stretch of the silhouette outside the other sphere")
+
+
+@pytest.mark.parametrize("broken", [False, True])
+def test_a_silhouette_that_passes_into_a_sphere_it_meets_moves_as_its_seen_area(broken, monkeypatch):
+    """A sphere lit by its ambient weight alone, poking into a large one (a probe's scene): the image's sum
+    is ``(L_1 - L_2) A/|p|`` plus what does not move with it, ``A`` its seen area (:func:`seen_area`). The
+    derivative in its radius and centre, by differences of ``A`` at 1e-5, against ours to 1e-3 of the largest
+    component (measured: 2.4e-6). Where the silhouette passes into the large sphere its sphere's side was
+    judged seen at the side's ray, not at the tangency point (negative control): that place lay a hundredth
+    of a radian off along the silhouette, 3.1e-3."""
+    sphere = {"center": [0.1879, -0.0819, 5.1674], "radius": 0.6497, "ambient": 1.0, "lambert": 0.0,
+              "albedo": [0.3, 0.5, 0.7]}
+    large = {"center": [0.0, -0.3, 9.0], "radius": 4.0, "ambient": 1.0, "lambert": 0.0, "albedo": [0.4, 0.8, 0.6]}
+    scene = make_scene([sphere, large], [], camera={"resolution": [20, 20]}, render={"backend": "drjit", "samples": 16})
+    from reference.camera import move_universe
+
+    pixel = boundary.edges.pixel_area(move_universe(scene).camera)
+    jump = sum(sphere["albedo"]) - sum(large["albedo"])  # the three channels' radiance, ambient 1
+    centre, h, exact = np.array(sphere["center"]), 1e-5, []
+    for k in range(4):  # the radius, then the centre
+        moved = [(centre, sphere["radius"] + sign * h) if k == 0 else (centre + sign * h * np.eye(3)[k - 1],
+                 sphere["radius"]) for sign in (1, -1)]
+        areas = [seen_area(c, r, large["center"], large["radius"]) for c, r in moved]
+        exact.append(jump * (areas[0] - areas[1]) / (2 * h) / pixel)
+    if broken:
+        monkeypatch.setattr(boundary, "_tangent_side", lambda front, z, rim, owner: front[:len(rim)])
+    _, grads = reference.gradient(scene, total, ["spheres[0].radius", "spheres[0].center"])
+    ours = np.array([grads["spheres[0].radius"], *grads["spheres[0].center"]])
+    error = np.abs(ours - exact).max() / np.abs(exact).max()
+    assert error > 2e-3 if broken else error <= 1e-3, (ours, exact)
+
+
 @pytest.mark.parametrize("precision", ["float64", "float32"])
 def test_a_flat_spheres_silhouette_moves_as_its_area_grows(precision):
     """An ambient-only sphere on black: the image's sum is the silhouette's area in pixels, whose derivative
@@ -901,26 +975,20 @@ def test_a_bands_edge_meets_the_silhouette_where_it_crosses_the_rim(broken, monk
         assert max(distances) <= 1e-4, distances
 
 
-@pytest.mark.parametrize("broken", [False, True])
-def test_a_feature_between_two_nodes_takes_its_own_jump(broken, monkeypatch):
-    """Where the striped sphere of :data:`RIMMED` meets the large one, its silhouette's background is, for a
-    stretch a node's arc wide at most, the large sphere before the silhouette passes inside it: at the
-    default nodes none lies in it, and the junction's search found the change alone. Its cuts between the
-    two nodes show a jump unlike either's (:func:`boundary._features`), which its stretch takes: a pixel's
-    derivative in the radius within 1e-3 of 16 times the nodes (measured: 4.5e-4); left out (a negative
-    control), off by more than 0.4 % (measured: 0.7 %)."""
-    if broken:
-        monkeypatch.setattr(boundary, "_features", lambda phi, *args: (np.full(len(phi), np.nan),
-                                                                       np.full(len(phi), np.nan),
-                                                                       np.zeros((len(phi), 3))))
+def test_where_a_silhouette_passes_into_a_sphere_it_meets_a_pixel_converges_with_the_nodes(monkeypatch):
+    """Where the striped sphere of :data:`RIMMED` meets the large one, its silhouette passes inside it: a
+    pixel's derivative in the radius there within 1e-3 of 16 times the nodes (measured: 2.8e-5, 4.5e-4 before
+    :func:`boundary._tangent_side`). This pixel was the test of :func:`boundary._features` (a stretch between
+    two nodes whose jump is neither's: left out, 0.7 % off). Since a silhouette's side is judged seen at its
+    tangency point, the place where it passes inside lies where the circle of the two spheres crosses the
+    rim, and the features change this pixel by nothing that matters: no scene of the tests now shows a
+    feature that needs them."""
     scene = probe_scene(*RIMMED)
     ours, fine = default_and_finer(monkeypatch, lambda: pixel_gradient(scene, (12, 11), "spheres[1].radius"), 16,
                                    "NODES_PER_PIXEL", "MIN_NODES")
     assert abs(fine) > 1
-    if broken:
-        assert abs(ours / fine - 1) > 4e-3, (ours, fine)
-    else:
-        assert abs(ours / fine - 1) <= 1e-3, (ours, fine)
+    assert abs(ours / fine - 1) <= 1e-3, (ours, fine)
+
 
 def test_a_run_of_steep_pairs_is_taken_whole(monkeypatch):
     """The junctions at either end of a feature a few nodes wide (:data:`NARROWED`) are found only as a run

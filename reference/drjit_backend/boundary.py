@@ -729,8 +729,23 @@ def _jumps_at(shading, s, normal, side, rim, owner, T64):
     ``owner``, that side shaded at the tangency point itself. Returns the jumps ``(K, 3)``, and the nearest
     sphere on the ``F > 0`` side and on the other (-1 for none)."""
     rays, forced = jump_points(s, normal, side, rim, owner)
-    radiance, _, front = shading.kernel_at(rays, T64, forced=forced)
-    return jumps(radiance, np.isfinite(rim)), np.split(front[:2 * len(s)], 2)
+    radiance, z, front = shading.kernel_at(rays, T64, forced=forced)
+    return jumps(radiance, np.isfinite(rim)), (_tangent_side(front, z, rim, owner), front[len(s):2 * len(s)])
+
+
+def _tangent_side(front, z, rim, owner):
+    """The nearest hit on each point's ``F > 0`` side, from the hits as found at :func:`jump_points`' rays
+    (``front``, ``z``), a silhouette's taken at its tangency point as its shading is (:func:`jumps`): its
+    sphere ``owner``, unless the point's own ray meets another sphere before the tangency point's ``z``
+    (``rim``). Judged at the side's ray instead, whose near hit lies closer by the square root of the sides'
+    distance, the place where a silhouette passes into a sphere that it meets was off by a hundredth of a
+    radian along it (0.3 % of a radius' gradient, against the visible area's, as a polygon)."""
+    k = len(rim)
+    plus = front[:k].copy()
+    curved = np.flatnonzero(np.isfinite(rim))
+    found, depth = front[2 * k:], z[2 * k:]  # each silhouette point's own ray: its nearest hit as found
+    plus[curved] = np.where((found == owner[curved]) | (found < 0) | (depth >= rim[curved]), owner[curved], found)
+    return plus
 
 
 # --- the boundary term ------------------------------------------------------------------------------
@@ -805,11 +820,11 @@ def shade_boundary(found: Boundary, shading: Shading, T64) -> Boundary:
                                 np.concatenate([normal for _, _, normal in found.normals] or [np.zeros((0, 2))]),
                                 side, rim, sphere)
     silhouette = np.isfinite(rim)
-    radiance, _, front = shading.kernel_at(jumping, T64, forced=rims)
+    radiance, z, front = shading.kernel_at(jumping, T64, forced=rims)
     pairs = []
     ends = np.cumsum([len(curve.s) for curve in curves_])[:-1]
     k = len(silhouette)  # the nearest hit just on either side of each node
-    beside = zip(np.split(front[:k], ends), np.split(front[k:2 * k], ends))
+    beside = zip(np.split(_tangent_side(front, z, rim, sphere), ends), np.split(front[k:2 * k], ends))
     for curve, (ok, _, _), jump, (inner, outer) in zip(curves_, found.normals,
                                                        np.split(jumps(radiance, silhouette), ends), beside):
         jump = np.where((ok & _visible(curve, inner, outer))[:, None], jump, 0.0)
