@@ -126,6 +126,30 @@ def silhouette_area(centre, r):
     return float(np.sum(w * np.pi / 2 * width(m - h * np.cos(t)) * h * np.sin(t)))
 
 
+def near_arc(circle, centre, points):
+    """The stretch of a circle on the sphere of ``centre`` (``(middle, radius, normal)``) where the sphere
+    faces the camera, ``(p - c).p < 0``, as ``points`` points from end to end, its ends where it crosses the
+    rim found by bisection."""
+    from reference.equations import edges
+
+    def near(phi):
+        p = edges.circle_points(*circle, phi)
+        return np.einsum("kc,kc->k", p - centre, p) < 0
+
+    phi = np.linspace(0, 2 * np.pi, 4096, endpoint=False)
+    seen = near(phi)
+    ends = []
+    for i in np.flatnonzero(seen != np.roll(seen, 1)):  # bisect between phi[i - 1] and phi[i]
+        lo, hi = phi[i] - (phi[1] - phi[0]), phi[i]
+        for _ in range(60):
+            middle = (lo + hi) / 2
+            lo, hi = (lo, middle) if near(np.array([middle]))[0] == seen[i] else (middle, hi)
+        ends.append((hi, seen[i]))
+    start = next(phi for phi, entering in ends if entering)
+    stop = next(phi for phi, entering in ends if not entering)
+    return edges.circle_points(*circle, np.linspace(start, stop + (2 * np.pi if stop < start else 0), points))
+
+
 def band_side_areas(centre, r, axis, points=100_000):
     """The areas, in the plane of ray slopes, of a sphere's silhouette and of the part of it where the near
     hit's ``n.axis > 0`` (the band edge ``u = 0``, a great circle), as polygons of ``points`` vertices (the
@@ -143,24 +167,7 @@ def band_side_areas(centre, r, axis, points=100_000):
         return 0.5 * abs(np.sum(q[:, 0] * np.roll(q[:, 1], -1) - np.roll(q[:, 0], -1) * q[:, 1]))
 
     rim = edges.tangency_circle((0.0, 0.0, 0.0), centre, r)
-    band = edges.band_circle(centre, r, axis, 0.0)
-
-    def near(phi):  # the band circle's points where the sphere faces the camera: (p - c).p < 0
-        p = edges.circle_points(*band, phi)
-        return np.einsum("kc,kc->k", p - centre, p) < 0
-
-    phi = np.linspace(0, 2 * np.pi, 4096, endpoint=False)
-    seen = near(phi)
-    ends = []
-    for i in np.flatnonzero(seen != np.roll(seen, 1)):  # bisect between phi[i - 1] and phi[i]
-        lo, hi = phi[i] - (phi[1] - phi[0]), phi[i]
-        for _ in range(60):
-            middle = (lo + hi) / 2
-            lo, hi = (lo, middle) if near(np.array([middle]))[0] == seen[i] else (middle, hi)
-        ends.append((hi, seen[i]))
-    start = next(phi for phi, entering in ends if entering)
-    stop = next(phi for phi, entering in ends if not entering)
-    arc = edges.circle_points(*band, np.linspace(start, stop + (2 * np.pi if stop < start else 0), points))
+    arc = near_arc(edges.band_circle(centre, r, axis, 0.0), centre, points)
     middle, radius, normal = rim
     u = arc[0] - middle
     u /= np.linalg.norm(u)
@@ -242,24 +249,7 @@ def seen_area(centre, r, other, other_r, points=200_000):
     def image(p):
         return p[:, :2] / p[:, 2:]
 
-    met = edges.intersection_circle(centre, r, other, other_r)
-
-    def near(phi):
-        p = edges.circle_points(*met, phi)
-        return np.einsum("kc,kc->k", p - centre, p) < 0
-
-    phi = np.linspace(0, 2 * np.pi, 4096, endpoint=False)
-    seen = near(phi)
-    ends = []
-    for i in np.flatnonzero(seen != np.roll(seen, 1)):
-        lo, hi = phi[i] - (phi[1] - phi[0]), phi[i]
-        for _ in range(60):
-            middle = (lo + hi) / 2
-            lo, hi = (lo, middle) if near(np.array([middle]))[0] == seen[i] else (middle, hi)
-        ends.append((hi, seen[i]))
-    start = next(phi for phi, entering in ends if entering)
-    stop = next(phi for phi, entering in ends if not entering)
-    arc = edges.circle_points(*met, np.linspace(start, stop + (2 * np.pi if stop < start else 0), points))
+    arc = near_arc(edges.intersection_circle(centre, r, other, other_r), centre, points)
     middle, radius, normal = edges.tangency_circle((0.0, 0.0, 0.0), centre, r)
     u = arc[0] - middle
     u /= np.linalg.norm(u)
