@@ -272,9 +272,10 @@ def _nodes(specs: list, camera) -> list[Curve]:
 def _near_side(on: list, count: list, s, z):
     """Whether each point of a sphere (ray slopes ``s``, depth ``z``; ``count[c]`` of them per curve, in
     order) lies on the near side of every sphere its curve lies on (``on[c]``, ``(centre, r)`` each): the
-    report's closer root along its ray is its own point, the root below the two roots' middle ``(c.v)/(v.v)``
-    (``v = (x, y, 1)``). Where the roots meet, at the rim, the closer root carries a rounding of some 1e-8 of
-    the radius over some 1e-5 radians of a curve that crosses the rim; the middle none.
+    report's closer root along its ray is its own point, the root below the middle ``-b/(2a)`` of the
+    report's quadratic, "a = (x^+y^+1), b = (-2Ax-2By-2C)": ``z (x^2 + y^2 + 1) < Ax + By + C``. Where the
+    roots meet, at the rim, the closer root carries a rounding of some 1e-8 of the radius over some 1e-5
+    radians of a curve that crosses the rim; the middle none.
 
     >>> s, z = np.array([[0.0, 0.0], [0.0, 0.0]]), np.array([3.0, 5.0])  # a sphere at z = 4: its near and far
     >>> _near_side([(((0.0, 0.0, 4.0), 1.0),)], [2], s, z).tolist()
@@ -511,8 +512,8 @@ def _forced(T64, z, ids):
     return aligned(T64.Float, np.asarray(z, np.float64)), aligned(T64.UInt, np.asarray(ids, np.int64).astype(np.uint32))
 
 
-#: Which of a :class:`Curve`'s spheres it lies on, by kind (a silhouette lies on none: its sphere's side is
-#: shaded at its tangency point, :func:`jump_points`).
+#: Which of a :class:`Curve`'s spheres it lies on, by kind (:func:`sides`, :func:`_visible`; a silhouette lies
+#: on none: its sphere's side is shaded at its tangency point, :func:`jump_points`).
 ON = {"silhouette": slice(0, 0), "intersection": slice(0, 2), "shadow": slice(1, 2), "band": slice(0, 1),
       "terminator": slice(0, 1)}
 #: The most times :func:`sides` quarters a point's distance.
@@ -887,7 +888,7 @@ def _visible(curve: Curve, plus, minus) -> np.ndarray:
     sphere meets its edge, and the difference is that silhouette's jump, which its own curve carries (a
     terminator's last node a millionth of a pixel inside the silhouette moved one pixel's derivative by
     3 %). The jump there is 0."""
-    own = np.array(curve.spheres[1:] if curve.kind == "shadow" else curve.spheres)
+    own = np.array(curve.spheres if curve.kind == "silhouette" else curve.spheres[ON[curve.kind]])
     seen = np.any(plus[:, None] == own, axis=1)  # a curve lies on one or two spheres: NumPy's isin is slower
     return seen if curve.kind == "silhouette" else seen & np.any(minus[:, None] == own, axis=1)
 

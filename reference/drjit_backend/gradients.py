@@ -153,7 +153,7 @@ class Parameters:
         rotation, position = camera_rays.camera_from_world(self.scene.camera)
         rotation = [[dr.opaque(T.Float, dtype.type(rotation[i, j])) for j in range(3)] for i in range(3)]
         position = [dr.opaque(T.Float, dtype.type(position[j])) for j in range(3)]
-        if any(f"camera.{name}" in self.variables for name in ANGLES):
+        if self._camera_turned():
             turned = self._rotation(T, dtype)
             rotation = [[rotation[i][j] + grad_only(turned[j][i]) for j in range(3)] for i in range(3)]  # R^T
         free = self.variables.get("camera.position")
@@ -189,6 +189,10 @@ class Parameters:
         """Whether a camera field that moves the universe (its position or an angle) is free."""
         return any(f"camera.{name}" in self.variables for name in ("position", *ANGLES))
 
+    def _camera_turned(self) -> bool:
+        """Whether one of the camera's angles is free: the universe, and every stripe pattern's axis, turns."""
+        return any(f"camera.{name}" in self.variables for name in ANGLES)
+
     def moving(self) -> tuple[set, set]:
         """The spheres and lights (indices) whose geometry a requested field moves: their curves move."""
         spheres, lights = set(), set()
@@ -212,7 +216,7 @@ class Parameters:
         dtype = np.dtype(np.float64)
         point, direction = self._camera_move(T64, dtype)
         camera = self._camera_free()
-        turned = any(f"camera.{name}" in self.variables for name in ANGLES)
+        turned = self._camera_turned()
         carried = {}  # (name, index) -> a function making the gradient's part, called for the curves' spheres only
 
         def part(transform, field, value):
