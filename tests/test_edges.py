@@ -971,13 +971,40 @@ def test_where_a_silhouette_passes_into_a_sphere_it_meets_a_pixel_converges_with
     :func:`boundary._tangent_side`). This pixel was the test of :func:`boundary._features` (a stretch between
     two nodes whose jump is neither's: left out, 0.7 % off). Since a silhouette's side is judged seen at its
     tangency point, the place where it passes inside lies where the circle of the two spheres crosses the
-    rim, and the features change this pixel by nothing that matters: no scene of the tests now shows a
-    feature that needs them."""
+    rim, and the features change this pixel by nothing that matters (:data:`SLIVER` is their test)."""
     scene = probe_scene(*RIMMED)
     ours, fine = default_and_finer(monkeypatch, lambda: pixel_gradient(scene, (12, 11), "spheres[1].radius"), 16,
                                    "NODES_PER_PIXEL", "MIN_NODES")
     assert abs(fine) > 1
     assert abs(ours / fine - 1) <= 1e-3, (ours, fine)
+
+
+#: Sphere 1 meets sphere 0 near a point of both rims: where sphere 0's silhouette comes out of sphere 1, its
+#: background is sphere 1, lit near its own silhouette, for a few thousandths of a pixel between two nodes,
+#: then the large sphere. Found by a search of scenes built about a point on both rims, moved by 1e-3.
+SLIVER = ([{"center": [0.0, 0.0, 5.0], "radius": 0.6, "albedo": [0.7, 0.5, 0.4], "ambient": 0.1},
+           {"center": [1.0223, 0.1334, 4.8958], "radius": 0.6196, "albedo": [0.3, 0.8, 0.6], "ambient": 0.3},
+           {"center": [0.0, 0.0, 10.0], "radius": 3.5, "albedo": [0.5, 0.7, 0.6], "ambient": 0.05}],
+          [{"direction": [0.315, 0.693, -0.648]}])
+
+
+@pytest.mark.parametrize("broken", [False, True])
+def test_a_stretch_between_two_nodes_whose_jump_is_neither_nodes_is_a_feature(broken, monkeypatch):
+    """:data:`SLIVER`'s pixel where sphere 0's silhouette comes out of sphere 1: its derivative in sphere 0's
+    radius within 2e-4 of 16 times the nodes (measured: 8.1e-5), which see the stretch whose background is
+    sphere 1. Without :func:`boundary._features` (a negative control) the junction's interval takes the
+    neighbouring nodes' jumps alone, and the pixel is 6.4e-3 off."""
+    if broken:
+        monkeypatch.setattr(boundary, "_features", lambda phi, here, step, left, right: (
+            np.full(len(phi), np.nan), np.full(len(phi), np.nan), np.zeros((len(phi), 3))))
+    scene = probe_scene(*SLIVER)
+    ours, fine = default_and_finer(monkeypatch, lambda: pixel_gradient(scene, (8, 11), "spheres[0].radius"), 16,
+                                   "NODES_PER_PIXEL", "MIN_NODES")
+    assert abs(fine) > 1
+    if broken:
+        assert abs(ours / fine - 1) > 3e-3, (ours, fine)
+    else:
+        assert abs(ours / fine - 1) <= 2e-4, (ours, fine)
 
 
 def test_a_run_of_steep_pairs_is_taken_whole(monkeypatch):

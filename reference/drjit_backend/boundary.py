@@ -657,11 +657,11 @@ def junctions(shading, found, pairs, side, T64):
     steps places it.
 
     A feature narrower than a node's arc can lie between the two nodes, a stretch whose jump is neither
-    node's (a silhouette's background is, for a few thousandths of a radian, a sphere that it meets before
-    it passes inside it: 0.7 % of a probe scene's pixel, seen by no node): the first round's cuts whose jump
-    lies farther than a quarter of the nodes' difference from the segment between the two jumps. Its start
-    and end are halfway between its first and last cuts and their outer neighbours, its jump the middle
-    cut's. Returns per curve the junctions' angles, and their features ``(start, end, jump)`` (NaN where
+    node's (where a silhouette comes out of a sphere that it meets, its background is that sphere for a few
+    thousandths of a pixel, seen by no node: 0.6 % of a pixel, ``tests/test_edges.py``): the first round's
+    cuts whose jump lies farther than a quarter of the nodes' difference from the segment between the two
+    jumps. Its start and end are halfway between its first and last cuts and their outer neighbours, its
+    jump the middle cut's. Returns per curve the junctions' angles, and their features ``(start, end, jump)`` (NaN where
     there is none)."""
     curve_of = np.concatenate([np.full(len(q), c) for c, (q, _, _) in enumerate(pairs)])
     if len(curve_of) == 0:
