@@ -661,8 +661,8 @@ def junctions(shading, found, pairs, side, T64):
     thousandths of a pixel, seen by no node: 0.6 % of a pixel, ``tests/test_edges.py``): the first round's
     cuts whose jump lies farther than a quarter of the nodes' difference from the segment between the two
     jumps. Its start and end are halfway between its first and last cuts and their outer neighbours, its
-    jump the middle cut's. Returns per curve the junctions' angles, and their features ``(start, end, jump)`` (NaN where
-    there is none)."""
+    jump the middle cut's. Returns per curve the junctions' angles, and their features ``(start, end,
+    jump)`` (NaN where there is none)."""
     curve_of = np.concatenate([np.full(len(q), c) for c, (q, _, _) in enumerate(pairs)])
     if len(curve_of) == 0:
         return [np.zeros(0) for _ in pairs], [(np.zeros(0), np.zeros(0), np.zeros((0, 3))) for _ in pairs]
