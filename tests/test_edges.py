@@ -1007,6 +1007,31 @@ def test_a_stretch_between_two_nodes_whose_jump_is_neither_nodes_is_a_feature(br
         assert abs(ours / fine - 1) <= 2e-4, (ours, fine)
 
 
+#: A point light behind two spheres that meet: sphere 0's shadow on sphere 1 runs from sphere 1's rim to its
+#: terminator, a fifth of a pixel, over 0.006 rad of sphere 0's terminator circle.
+BRIEF = ([{"center": [0.0, 0.0, 5.0], "radius": 0.5589, "albedo": [0.5, 0.65, 0.34], "ambient": 0.1},
+          {"center": [0.6109, 0.1713, 4.9746], "radius": 0.6736, "albedo": [0.4, 0.65, 0.42], "ambient": 0.3},
+          {"center": [0.0, 0.0, 10.0], "radius": 3.5, "albedo": [0.5, 0.7, 0.6], "ambient": 0.05}],
+         [{"position": [-1.577, -0.59, 6.388]}])
+
+
+@pytest.mark.parametrize("broken", [False, True])
+def test_a_curve_drawn_between_two_points_of_the_sketch_has_nodes_of_its_own(broken, monkeypatch):
+    """:data:`BRIEF`'s pixel where the short shadow edge lies: its derivative in sphere 1's radius within 2e-4
+    of 16 times the nodes (measured: 5.3e-5). With the sketch at 256 points (a negative control), the stretch
+    lay between two of them, the curve kept 2 of the whole circle's nodes, and the pixel was 1.4 % off."""
+    if broken:
+        monkeypatch.setattr(boundary, "SKETCH", 256)
+    scene = probe_scene(*BRIEF)
+    ours, fine = default_and_finer(monkeypatch, lambda: pixel_gradient(scene, (7, 7), "spheres[1].radius"), 16,
+                                   "NODES_PER_PIXEL", "MIN_NODES")
+    assert abs(fine) > 1
+    if broken:
+        assert abs(ours / fine - 1) > 5e-3, (ours, fine)
+    else:
+        assert abs(ours / fine - 1) <= 2e-4, (ours, fine)
+
+
 def test_a_run_of_steep_pairs_is_taken_whole(monkeypatch):
     """The junctions at either end of a feature a few nodes wide (:data:`NARROWED`) are found only as a run
     (:data:`boundary.NARROW`): with runs of two pairs at most (a negative control), the pixel of

@@ -177,8 +177,14 @@ class _Spec:
 
 
 #: Rounds of :func:`_spans`, each cutting the interval around an end of a shadow edge in :data:`SECTIONS`: from
-#: the sketch's chord (a 256th of the circle), four place it to some 1e-12 of the angle.
+#: the sketch's chord (a :data:`SKETCH`-th of the circle), four place it to some 1e-12 of the angle.
 SPAN_ROUNDS = 4
+#: The points of a circle at which :func:`_nodes` sketches a curve: its length in the image, and where it is
+#: drawn (:func:`_spans`). A stretch drawn between two of them is not seen: at 256, a shadow edge between
+#: a receiver's rim and its terminator, 0.006 rad of the blocker's terminator and a fifth of a pixel long
+#: (the cast point moves as the square root of the angle there), had 2 of the whole circle's nodes, and a
+#: pixel's derivative was 1.5 % off (``tests/test_edges.py``); at 1024 it has its own.
+SKETCH = 1024
 
 
 def _spans(spec: _Spec, ends, cast) -> list:
@@ -221,7 +227,7 @@ def _points(specs: list, phi: list):
 
 def _nodes(specs: list, camera) -> list[Curve]:
     """The :class:`Curve` of each of ``specs`` with as many midpoint nodes as its length in pixels asks (from
-    256 chords), none where none of its arcs lies in the image; every curve's points in one pass of each
+    :data:`SKETCH` chords), none where none of its arcs lies in the image; every curve's points in one pass of each
     step. A curve on the surface of the spheres ``on`` keeps the nodes on their near side only: on the far
     side the sphere itself hides the curve (and the near side's point on the same ray may lie on a curve of
     the same equation: a band's circle whose plane holds the camera is seen edge-on, its two halves on one
@@ -229,7 +235,7 @@ def _nodes(specs: list, camera) -> list[Curve]:
     if not specs:
         return []
     pixel = math.sqrt(edges.pixel_area(camera))
-    _, ends = edges.midpoint_angles(256)
+    _, ends = edges.midpoint_angles(SKETCH)
     points = _points(specs, [ends] * len(specs)).reshape(len(specs), len(ends), 3)
     spanned = [_spans(spec, ends, spec.shown(points[k])) if spec.cast is not None or spec.on else [spec]
                for k, spec in enumerate(specs)]
