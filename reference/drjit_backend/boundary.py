@@ -144,8 +144,9 @@ FUNCTIONS = {"silhouette": silhouette, "intersection": intersection, "shadow": s
 class _Spec:
     """A curve before its nodes: its :class:`Curve` names, the circle ``(middle, radius, normal)`` it is drawn
     from, ``cast = (direction, position, centre, r)`` where a light casts that circle onto a receiving sphere
-    (a shadow edge), the spheres ``on`` (``(centre, r)`` each) whose surface it lies on, and ``span = (a,
-    b)``, the circle's angles between which a shadow edge is cast (:func:`_spans`; ``None``: all of it)."""
+    (a shadow edge), the spheres ``on`` (``(centre, r)`` each) whose surface it lies on (those of its spheres
+    that :data:`ON` names, set by :func:`curves`), and ``span = (a, b)``, the circle's angles between which a
+    shadow edge is cast (:func:`_spans`; ``None``: all of it)."""
 
     kind: str
     spheres: tuple
@@ -321,16 +322,17 @@ def curves(moved, spheres: set, lights: set) -> list[Curve]:
             circle = edges.intersection_circle(centre[i], radius[i], centre[j], radius[j]) if (
                 i in spheres or j in spheres) else None
             if circle is not None:
-                out.append(_Spec("intersection", (i, j), circle=circle, on=(geometry[i], geometry[j])))
+                out.append(_Spec("intersection", (i, j), circle=circle))
     for k in sorted(spheres):
         for channel in moved.spheres[k].albedo:
             if isinstance(channel, Stripes):
                 for u in edges.band_edges(channel.count):
-                    out.append(_Spec("band", (k,), band=(tuple(channel.axis), u), on=(geometry[k],),
+                    out.append(_Spec("band", (k,), band=(tuple(channel.axis), u),
                                      circle=edges.band_circle(centre[k], radius[k], channel.axis, u)))
     if moved.render.shadows:
         out += _shadow_specs(moved, spheres, lights, geometry)
-    return _nodes(_unique(out), camera)
+    return _nodes([replace(spec, on=tuple(geometry[j] for j in spec.spheres[ON[spec.kind]])) for spec in _unique(out)],
+                  camera)
 
 
 def _shadow_specs(moved, spheres: set, lights: set, geometry: list) -> list:
@@ -343,7 +345,7 @@ def _shadow_specs(moved, spheres: set, lights: set, geometry: list) -> list:
             if (k in spheres or index in lights) and np.any(moved.spheres[k].specular):
                 circle = _rim(light, *geometry[k])
                 if circle is not None:
-                    out.append(_Spec("terminator", (k,), index, circle=circle, on=(geometry[k],)))
+                    out.append(_Spec("terminator", (k,), index, circle=circle))
         for j in range(len(geometry)):
             circle = _rim(light, *geometry[j])  # the blocker's
             if circle is None:
@@ -352,8 +354,7 @@ def _shadow_specs(moved, spheres: set, lights: set, geometry: list) -> list:
                 if k == j or not ({j, k} & spheres or index in lights) or not _may_cast(
                         *geometry[j], *geometry[k], direction, position):
                     continue
-                out.append(_Spec("shadow", (j, k), index, circle=circle, cast=(direction, position, *geometry[k]),
-                                 on=(geometry[k],)))
+                out.append(_Spec("shadow", (j, k), index, circle=circle, cast=(direction, position, *geometry[k])))
     return out
 
 
