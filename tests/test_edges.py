@@ -920,6 +920,36 @@ def test_curves_that_end_at_a_rim_against_the_edge_following_reference(monkeypat
     assert np.all(np.abs(ours() / exact - 1) > 5e-3)
 
 
+@pytest.mark.slow
+def test_where_a_silhouette_passes_into_a_sphere_it_meets_against_the_edge_following_reference(monkeypatch):
+    """:data:`RIMMED` at 64^2 samples, the ramp's loss: the striped sphere's radius within 0.2 % of the
+    edge-following reference (measured: 3.5e-4), its centre in ``y`` and ``z`` within 0.5 % (1.7e-3, 1.3e-3),
+    the reference's own spread under 1e-6 of them (measured: 1e-10). With a silhouette's sphere side judged
+    at the side's ray (a negative control, as before :func:`boundary._tangent_side`) the radius was 1.3 %
+    off. The reference's lines were not cut where a shadow edge ends at a graze
+    (:func:`validation.edge_gradients._ends`): its spread here was then 7.6 % of the radius (a second control)."""
+    from validation import edge_gradients
+
+    scene = probe_scene(*RIMMED)
+    scene = replace(scene, render=replace(scene.render, samples=64))
+    loss, weights = ramp(20)
+    fields = [("spheres[1].radius", 0), ("spheres[1].center", 1), ("spheres[1].center", 2)]
+    exact = [edge_difference(scene, field, component, weights) for field, component in fields]
+    assert all(spread <= 1e-6 * abs(value) for value, spread in exact), exact
+
+    def ours():
+        _, grads = reference.gradient(scene, loss, sorted({field for field, _ in fields}))
+        return np.array([np.atleast_1d(grads[field])[component] for field, component in fields])
+
+    error = np.abs(ours() / [value for value, _ in exact] - 1)
+    assert np.all(error <= [2e-3, 5e-3, 5e-3]), error
+    monkeypatch.setattr(boundary, "_tangent_side", lambda front, z, rim, owner: front[:len(rim)])
+    assert abs(ours()[0] / exact[0][0] - 1) > 5e-3
+    monkeypatch.setattr(edge_gradients, "_ends", lambda v, phi, cast: (np.zeros(0), np.zeros(0)))
+    value, spread = edge_difference(scene, "spheres[1].radius", 0, weights)
+    assert spread > 1e-2 * abs(value), (value, spread)
+
+
 @pytest.mark.parametrize("broken", [False, True])
 def test_a_bands_edge_meets_the_silhouette_where_it_crosses_the_rim(broken, monkeypatch):
     """Where a stripe band's edge crosses a sphere's rim, its image is tangent to the silhouette: just inside

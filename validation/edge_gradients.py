@@ -596,6 +596,29 @@ def _curve_v(moved, points, along: int = 1):
     return lambda phi: edges.pixel_coordinates(edges.project(points(phi)), moved.camera)[:, along]
 
 
+def _ends(v, phi, cast):
+    """Where a curve stops being cast between neighbouring angles of ``phi`` (``cast``, whether ``v`` is finite at
+    each: a shadow edge ends where the light's rays graze its receiver), by bisection to roundoff: the ends'
+    angles, and each one's neighbour in ``phi`` on its cast side. Near such an end the cast point moves as the
+    square root of the angle, so the polyline's last segment can stop well short of the end in the image (the
+    whole of ``tests/test_edges.py``'s ``BRIEF``, a fifth of a pixel, spans 0.006 rad), and the lines that
+    crossed the curve there were not cut: on its ``RIMMED`` the differences spread by 7.6 % of a radius'.
+
+    >>> end, last = _ends(lambda phi: np.where(phi < 1.0, phi, np.nan), np.array([0.0, 0.5, 1.5]),
+    ...                   np.array([True, True, False]))
+    >>> np.round(end, 12).tolist(), last.tolist()
+    ([1.0], [0.5])
+    """
+    q = np.flatnonzero(cast[:-1] != cast[1:])
+    good, bad = np.where(cast[q], phi[q], phi[q + 1]), np.where(cast[q], phi[q + 1], phi[q])
+    last = good.copy()
+    for _ in range(60):
+        mid = (good + bad) / 2
+        finite = np.isfinite(v(mid))
+        good, bad = np.where(finite, mid, good), np.where(finite, bad, mid)
+    return good, last
+
+
 def _extremes_v(moved, dense: int = 4096) -> np.ndarray:
     """The pixel coordinate ``v`` of every curve's local extremes in ``v`` (where a line of constant ``y`` is
     tangent to it): bracketed on ``dense`` angles, refined by golden sections to roundoff."""
@@ -603,7 +626,9 @@ def _extremes_v(moved, dense: int = 4096) -> np.ndarray:
     golden = (np.sqrt(5) - 1) / 2
     for points in _curve_points(moved):
         v = _curve_v(moved, points)
-        phi = np.arange(dense) * (2 * np.pi / dense)
+        closed = np.arange(dense + 1) * (2 * np.pi / dense)
+        out.append(v(_ends(v, closed, np.isfinite(v(closed)))[0]))  # where a line stops crossing it
+        phi = closed[:-1]
         values = v(phi)
         for sign in (1, -1):
             a = sign * values
@@ -633,17 +658,21 @@ def _crossings(moved, lines_v, dense: int = 4096, along: int = 1):
     for points in _curve_points(moved):
         v = _curve_v(moved, points, along)
         values = v(phi)
-        # the lines strictly between the ends of each of the polyline's segments, by a search in the sorted lines
-        a, b = values[:-1], values[1:]
+        # the polyline's segments, and at each end of a stretch where the curve is cast, the piece from the last
+        # angle cast to the end (:func:`_ends`)
+        ended, last = _ends(v, phi, np.isfinite(values))
+        seg_lo, seg_hi = np.concatenate([phi[:-1], last]), np.concatenate([phi[1:], ended])
+        a, b = np.concatenate([values[:-1], v(last)]), np.concatenate([values[1:], v(ended)])
+        # the lines strictly between the ends of each segment, by a search in the sorted lines
         ok = np.isfinite(a) & np.isfinite(b)
         low, high = np.where(ok, np.minimum(a, b), 0.0), np.where(ok, np.maximum(a, b), 0.0)
         first = np.searchsorted(sorted_v, low, side="right")
         count = np.maximum(np.searchsorted(sorted_v, high, side="left") - first, 0)
         q = np.repeat(np.arange(len(a)), count)
         line = order[np.repeat(first, count) + np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)]
-        lo, hi = phi[q], phi[q + 1]
+        lo, hi = seg_lo[q], seg_hi[q]
         target = lines_v[line]
-        below = values[q] < target
+        below = a[q] < target
         for _ in range(55):
             mid = (lo + hi) / 2
             under = v(mid) < target
@@ -700,12 +729,13 @@ def edge_integrals(scene, rows: int = 12, nodes: int = 6) -> np.ndarray:
     quadrature that follows its edges, as a reference for derivatives by differences at small steps.
 
     Each pixel row (a range of ``y``) is cut at every curve's extremes in
-    ``y`` (:func:`_extremes_v`); on each piece, ``rows`` lines of constant
+    ``y`` and where a shadow edge ends at a graze (:func:`_extremes_v`,
+    :func:`_ends`); on each piece, ``rows`` lines of constant
     ``y`` at cosine-mapped Gauss-Legendre nodes (:func:`_cosine_nodes`: an
     integrand that goes as the square root of the distance to an end, as at a
     silhouette's extreme, is smooth in the node's variable). Each line is cut
     at the pixels' edges and wherever a curve crosses it (:func:`_crossings`:
-    silhouettes, shadow edges, terminators, each from its closed form), and
+    silhouettes, shadow edges up to their ends, terminators, each from its closed form), and
     each piece takes ``nodes`` cosine-mapped nodes. The nodes move with the
     curves, so the quadrature is a smooth function of the scene's values
     between the events where two cuts meet: central differences converge in
