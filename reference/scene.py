@@ -283,9 +283,9 @@ def check_range(scene: Scene) -> None:
     """
     precision = scene.render.precision
     tiny, huge = RANGES[precision]
-    for where, value, unit in _numbers(scene, ""):
+    for where, value, direction in _numbers(scene, ""):
         size = abs(value)
-        if size > huge or (0 < size < tiny and not unit):
+        if size > huge or (0 < size < tiny and not direction):
             side = (f"beyond {precision}'s largest number, {huge:.3g}" if size > huge
                     else f"below {precision}'s smallest normal number, {tiny:.3g} (a subnormal, which the drjit "
                          "backend flushes to 0)")

@@ -16,7 +16,7 @@ from __future__ import annotations
 import os
 import platform
 import statistics
-import sys
+import sys  # noqa: F401 (the doctests read sys.prefix)
 import time
 from dataclasses import dataclass
 from importlib import metadata

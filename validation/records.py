@@ -18,7 +18,7 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
-from reference.output import atomic_path, check_writable
+from reference.output import atomic_path, check_writable  # noqa: F401 (check_writable re-exported)
 from reference.shareable import scrub_paths
 
 

@@ -47,8 +47,6 @@ True
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from reference.camera import world_from_camera_rotation

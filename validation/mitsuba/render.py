@@ -49,8 +49,6 @@ def load_direct(scene: Scene, spp: int, jitter: bool, seed: int = 0, integrator:
     The variant must already be set (:func:`validation.mitsuba.variant.use_variant`).
     Loading does not compile the render kernel; the first :func:`render_loaded` does.
     """
-    import mitsuba as mi
-
     if declaration is None and integrator is None:
         integrator = {"type": "direct"}
     data = to_mitsuba_dict(scene, declaration, integrator=integrator, spp=spp, jitter=jitter, seed=seed)

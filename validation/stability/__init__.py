@@ -165,11 +165,11 @@ def main(args) -> int:
                 f"Unit roundoff u: float32 2^-24, float64 2^-53. Silhouette band: {doc['silhouette_band']}. "
                 f"Stable-mode bounds: {doc['bounds']['z']}; {doc['bounds']['normal']}; {doc['bounds']['shading']}. "
                 f"Images {resolution}x{resolution}.\n")
-    peers_preamble = (f"Other projects' ray/sphere tests, each ray mapped exactly into the report's camera "
-                      f"(validation/stability/peer_cases.py), through both forms and the peers' formulations "
-                      f"(validation/stability/peers.py), all under the report's rule (the closer root, culled "
-                      f"where negative). Per case, precision and formulation: the worst |z - z*| in ulps of the "
-                      f"exact z* outside the silhouette band / wrong hit/miss verdicts outside it.\n")
+    peers_preamble = ("Other projects' ray/sphere tests, each ray mapped exactly into the report's camera "
+                      "(validation/stability/peer_cases.py), through both forms and the peers' formulations "
+                      "(validation/stability/peers.py), all under the report's rule (the closer root, culled "
+                      "where negative). Per case, precision and formulation: the worst |z - z*| in ulps of the "
+                      "exact z* outside the silhouette band / wrong hit/miss verdicts outside it.\n")
     write_markdown(folder / "stability.md", doc, preamble, peers_preamble)
     write_json(Path(args.json) if args.json else folder / "stability.json", doc)
     write_plot(folder / "stability_z_error.png", sweep, UNIT_ROUNDOFF)
