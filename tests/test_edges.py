@@ -1027,14 +1027,17 @@ def test_a_stretch_between_two_nodes_whose_jump_is_neither_nodes_is_a_feature(br
     if broken:
         monkeypatch.setattr(boundary, "_features", lambda phi, here, step, left, right: (
             np.full(len(phi), np.nan), np.full(len(phi), np.nan), np.zeros((len(phi), 3))))
-    scene = probe_scene(*SLIVER)
-    ours, fine = default_and_finer(monkeypatch, lambda: pixel_gradient(scene, (8, 11), "spheres[0].radius"), 16,
-                                   "NODES_PER_PIXEL", "MIN_NODES")
+    assert_pixel_converges(monkeypatch, probe_scene(*SLIVER), (8, 11), "spheres[0].radius", broken, 3e-3)
+
+
+def assert_pixel_converges(monkeypatch, scene, pixel, field, broken: bool, off: float):
+    """A pixel's derivative in ``field`` within 2e-4 of 16 times the nodes (:func:`default_and_finer`), or
+    ``broken`` (a negative control), more than ``off`` from it."""
+    ours, fine = default_and_finer(monkeypatch, lambda: pixel_gradient(scene, pixel, field), 16, "NODES_PER_PIXEL",
+                                   "MIN_NODES")
     assert abs(fine) > 1
-    if broken:
-        assert abs(ours / fine - 1) > 3e-3, (ours, fine)
-    else:
-        assert abs(ours / fine - 1) <= 2e-4, (ours, fine)
+    error = abs(ours / fine - 1)
+    assert error > off if broken else error <= 2e-4, (ours, fine)
 
 
 #: A point light behind two spheres that meet: sphere 0's shadow on sphere 1 runs from sphere 1's rim to its
@@ -1052,14 +1055,7 @@ def test_a_curve_drawn_between_two_points_of_the_sketch_has_nodes_of_its_own(bro
     lay between two of them, the curve kept 2 of the whole circle's nodes, and the pixel was 1.4 % off."""
     if broken:
         monkeypatch.setattr(boundary, "SKETCH", 256)
-    scene = probe_scene(*BRIEF)
-    ours, fine = default_and_finer(monkeypatch, lambda: pixel_gradient(scene, (7, 7), "spheres[1].radius"), 16,
-                                   "NODES_PER_PIXEL", "MIN_NODES")
-    assert abs(fine) > 1
-    if broken:
-        assert abs(ours / fine - 1) > 5e-3, (ours, fine)
-    else:
-        assert abs(ours / fine - 1) <= 2e-4, (ours, fine)
+    assert_pixel_converges(monkeypatch, probe_scene(*BRIEF), (7, 7), "spheres[1].radius", broken, 5e-3)
 
 
 def test_a_run_of_steep_pairs_is_taken_whole(monkeypatch):
