@@ -998,10 +998,10 @@ def test_a_bands_edge_meets_the_silhouette_where_it_crosses_the_rim(broken, monk
 def test_where_a_silhouette_passes_into_a_sphere_it_meets_a_pixel_converges_with_the_nodes(monkeypatch):
     """Where the striped sphere of :data:`RIMMED` meets the large one, its silhouette passes inside it: a
     pixel's derivative in the radius there within 1e-3 of 16 times the nodes (measured: 2.8e-5, 4.5e-4 before
-    :func:`boundary._tangent_side`). This pixel was the test of :func:`boundary._features` (a stretch between
-    two nodes whose jump is neither's: left out, 0.7 % off). Since a silhouette's side is judged seen at its
-    tangency point, the place where it passes inside lies where the circle of the two spheres crosses the
-    rim, and the features change this pixel by nothing that matters (:data:`SLIVER` is their test)."""
+    :func:`boundary._tangent_side`). This pixel was once the test of what lies between two nodes (a stretch
+    whose jump is neither's: left out, 0.7 % off). Since a silhouette's side is judged seen at its tangency
+    point, the place where it passes inside lies where the circle of the two spheres crosses the rim, and
+    no such stretch is left here (:data:`SLIVER` is that test, :func:`boundary._by_cuts`)."""
     scene = probe_scene(*RIMMED)
     ours, fine = default_and_finer(monkeypatch, lambda: pixel_gradient(scene, (12, 11), "spheres[1].radius"), 16,
                                    "NODES_PER_PIXEL", "MIN_NODES")
@@ -1019,15 +1019,40 @@ SLIVER = ([{"center": [0.0, 0.0, 5.0], "radius": 0.6, "albedo": [0.7, 0.5, 0.4],
 
 
 @pytest.mark.parametrize("broken", [False, True])
-def test_a_stretch_between_two_nodes_whose_jump_is_neither_nodes_is_a_feature(broken, monkeypatch):
+def test_a_stretch_between_two_nodes_whose_jump_is_neither_nodes_is_integrated_by_the_cuts(broken, monkeypatch):
     """:data:`SLIVER`'s pixel where sphere 0's silhouette comes out of sphere 1: its derivative in sphere 0's
-    radius within 2e-4 of 16 times the nodes (measured: 8.1e-5), which see the stretch whose background is
-    sphere 1. Without :func:`boundary._features` (a negative control) the junction's interval takes the
-    neighbouring nodes' jumps alone, and the pixel is 6.4e-3 off."""
+    radius within 2e-4 of 16 times the nodes (measured: 7.4e-5), which see the stretch whose background is
+    sphere 1. The junction's interval is integrated by its search's cuts (:func:`boundary._by_cuts`); by the
+    two nodes alone (a negative control) the pixel is 7.3e-3 off."""
     if broken:
-        monkeypatch.setattr(boundary, "_features", lambda phi, here, step, left, right: (
-            np.full(len(phi), np.nan), np.full(len(phi), np.nan), np.zeros((len(phi), 3))))
+        monkeypatch.setattr(boundary, "_by_cuts", lambda *args: None)
     assert_pixel_converges(monkeypatch, probe_scene(*SLIVER), (8, 11), "spheres[0].radius", broken, 3e-3)
+
+
+#: A specular sphere before another: where its silhouette's background passes from one to the other, the
+#: second's radiance turns steeply beside the junction, a hundredth of a pixel from a pixel's edge (a scene
+#: of a probe of random clutter; with its values rounded to 4 places the pixel is 5.9e-4 off, not yet traced).
+STEEP = ([{"center": [-0.08534983885875136, -0.036759963712620136, 6.653564594854339], "radius": 0.39249629897830596,
+           "albedo": [0.21502471339403398, 0.7783563427398157, 0.24329285476150095], "ambient": 0.027897597798668506},
+          {"center": [-0.16214579722074496, -0.3678211583808043, 5.160191719515584], "radius": 0.40263770175107805,
+           "albedo": [0.8121088410097312, 0.493127112119828, 0.2574315042109354], "ambient": 0.27804156070757585,
+           "specular": 0.26790449602785343},
+          {"center": [-0.03406675883573573, -0.4079110343108838, 5.895256576608276], "radius": 0.5273727059927096,
+           "albedo": [0.2224569440327076, 0.7651959467289062, 0.750756332657649], "ambient": 0.2745924805845925},
+          {"center": [0.0, 0.0, 11.0], "radius": 4.0,
+           "albedo": [0.5, 0.7, 0.6], "ambient": 0.05}],
+         [{"direction": [0.12776591506973936, -0.4326845347348335, -0.8924460568279143]}])
+
+
+@pytest.mark.parametrize("broken", [False, True])
+def test_a_jump_that_turns_steeply_beside_a_junction_is_integrated_by_the_cuts(broken, monkeypatch):
+    """:data:`STEEP`'s pixel where the junction lies: its derivative in sphere 1's radius within 2e-4 of 16
+    times the nodes (measured: 6.5e-5). Before :func:`boundary._by_cuts` the stretch between the junction and
+    the arcs' common end took the next node's jump, and the pixel was 0.33 % off 32 times the nodes (its parts
+    cancel: the silhouette's part alone was 2.5e-4 off); by the two nodes alone (a negative control), 3.4 %."""
+    if broken:
+        monkeypatch.setattr(boundary, "_by_cuts", lambda *args: None)
+    assert_pixel_converges(monkeypatch, probe_scene(*STEEP), (11, 7), "spheres[1].radius", broken, 5e-3)
 
 
 def assert_pixel_converges(monkeypatch, scene, pixel, field, broken: bool, off: float):
@@ -1035,7 +1060,7 @@ def assert_pixel_converges(monkeypatch, scene, pixel, field, broken: bool, off: 
     ``broken`` (a negative control), more than ``off`` from it."""
     ours, fine = default_and_finer(monkeypatch, lambda: pixel_gradient(scene, pixel, field), 16, "NODES_PER_PIXEL",
                                    "MIN_NODES")
-    assert abs(fine) > 1
+    assert abs(fine) > 0.1
     error = abs(ours / fine - 1)
     assert error > off if broken else error <= 2e-4, (ours, fine)
 

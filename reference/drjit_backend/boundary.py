@@ -663,16 +663,11 @@ def junctions(shading, found, pairs, side, T64):
     right's: one shading call per round for every junction, as a bisection of ``ROUNDS log2(SECTIONS)``
     steps places it.
 
-    A feature narrower than a node's arc can lie between the two nodes, a stretch whose jump is neither
-    node's (where a silhouette comes out of a sphere that it meets, its background is that sphere for a few
-    thousandths of a pixel, seen by no node: 0.6 % of a pixel, ``tests/test_edges.py``): the first round's
-    cuts whose jump lies farther than a quarter of the nodes' difference from the segment between the two
-    jumps. Its start and end are halfway between its first and last cuts and their outer neighbours, its
-    jump the middle cut's. Returns per curve the junctions' angles, and their features ``(start, end,
-    jump)`` (NaN where there is none)."""
+    Returns per curve the junctions' angles, and the first round's cuts' jumps, ``(P, SECTIONS - 1, 3)``
+    (:func:`boundary_loss` integrates each junction's interval by them, :func:`_by_cuts`)."""
     curve_of = np.concatenate([np.full(len(q), c) for c, (q, _, _) in enumerate(pairs)])
     if len(curve_of) == 0:
-        return [np.zeros(0) for _ in pairs], [(np.zeros(0), np.zeros(0), np.zeros((0, 3))) for _ in pairs]
+        return [np.zeros(0) for _ in pairs], [np.zeros((0, SECTIONS - 1, 3)) for _ in pairs]
     lo = np.concatenate([found[c].phi[q] for c, (q, _, _) in enumerate(pairs)])
     hi = np.concatenate([found[c].phi[q + 1] for c, (q, _, _) in enumerate(pairs)])
     normal = np.concatenate([n[q] for q, n, _ in pairs])
@@ -702,32 +697,11 @@ def junctions(shading, found, pairs, side, T64):
         cuts.append((phi, here))
         return ~(np.linalg.norm(here - left[:, None], axis=2) <= np.linalg.norm(here - right[:, None], axis=2))
 
-    step = (hi - lo) / SECTIONS  # the first round's
     for _ in range(ROUNDS):
         lo, hi = _narrowed(lo, hi, past)
     phi = (lo + hi) / 2
-    features = _features(*cuts[0], step, left, right)
-    return ([phi[curve_of == c] for c in range(len(pairs))],
-            [tuple(part[curve_of == c] for part in features) for c in range(len(pairs))])
-
-
-def _features(phi, here, step, left, right):
-    """:func:`junctions`' features from its first round's cuts ``phi`` (``(P, SECTIONS - 1)``, ``step`` apart)
-    and their jumps ``here``, between nodes whose jumps are ``left`` and ``right``: ``(start, end, jump)`` per
-    junction, NaN where none."""
-    span = right - left
-    length = np.einsum("pc,pc->p", span, span)
-    t = np.clip(np.einsum("pkc,pc->pk", here - left[:, None], span) / np.where(length > 0, length, 1)[:, None], 0, 1)
-    apart = np.linalg.norm(here - (left[:, None] + t[..., None] * span[:, None]), axis=2)
-    other = (apart > 0.25 * np.sqrt(length)[:, None]) & (length > 0)[:, None]
-    start, end, jump = np.full(len(phi), np.nan), np.full(len(phi), np.nan), np.zeros((len(phi), 3))
-    rows = np.flatnonzero(other.any(axis=1))
-    if len(rows):
-        first = np.argmax(other[rows], axis=1)
-        last = other.shape[1] - 1 - np.argmax(other[rows, ::-1], axis=1)
-        start[rows], end[rows] = phi[rows, first] - step[rows] / 2, phi[rows, last] + step[rows] / 2
-        jump[rows] = here[rows, (first + last) // 2]
-    return start, end, jump
+    here = cuts[0][1]  # the first round's
+    return [phi[curve_of == c] for c in range(len(pairs))], [here[curve_of == c] for c in range(len(pairs))]
 
 
 def _jumps_at(shading, s, normal, side, rim, owner, T64):
@@ -769,8 +743,8 @@ class Boundary:
     i, j)``), with small kernels of its own; :func:`shade_boundary` the radiance
     (``jumps``, per curve ``(q, jump)``: the left nodes of the junctions, the
     nodes' jumps); :func:`place_junctions` the junctions' angles per curve, and
-    the features between their nodes (``features``, per curve ``(start, end,
-    jump)``, NaN where none); :func:`shade_correction` the radiance's derivative
+    the jumps at the cuts of their intervals (``cuts``, per curve ``(P, SECTIONS - 1, 3)``);
+    :func:`shade_correction` the radiance's derivative
     in ``z`` at the windows' points, all windows' in order (``derivatives``,
     :meth:`Shading.launch_derivatives`' arrays, read by :func:`on_host`).
     """
@@ -782,7 +756,7 @@ class Boundary:
     windows: list[tuple]
     jumps: list[tuple] | None = None
     junctions: list[np.ndarray] | None = None
-    features: list[tuple] | None = None
+    cuts: list[np.ndarray] | None = None
     derivatives: tuple | None = None
 
 
@@ -904,8 +878,8 @@ def place_junctions(found: Boundary, shading: Shading, T64) -> Boundary:
     """``found`` with the angle of each junction along its curves (:func:`junctions`: one launch of the
     kernel's shading, :meth:`Shading.kernel_at`)."""
     pairs = [(q, normal, jump) for (q, jump), (_, _, normal) in zip(found.jumps, found.normals)]
-    placed, features = junctions(shading, found.curves, pairs, found.side, T64) if pairs else ([], [])
-    return replace(found, junctions=placed, features=features)
+    placed, cuts = junctions(shading, found.curves, pairs, found.side, T64) if pairs else ([], [])
+    return replace(found, junctions=placed, cuts=cuts)
 
 
 def boundary_loss(found: Boundary, values, image_grad: np.ndarray, T64, settle=None):
@@ -915,10 +889,8 @@ def boundary_loss(found: Boundary, values, image_grad: np.ndarray, T64, settle=N
     w_piece / (|grad_s F| |p|)`` (``g_p`` the loss's derivative with respect
     to pixel ``p``, the pieces the node's arc cut by the pixels' boxes) times
     ``F(s_q; theta) - detach(F)``: its gradient is the node's share of
-    ``sum_p g_p (1/|p|) int [L] v dl``. At a junction (:func:`junctions`) the
-    stretch between it and the arcs' common end takes the other node's jump, in the pixels it crosses (cut by
-    their boxes as the arcs are: a stretch given whole to the pixel of its middle moved 28 % of one pixel's
-    derivative to its neighbour where a junction lay a hundredth of a pixel past the pixel's edge).
+    ``sum_p g_p (1/|p|) int [L] v dl``. Between the two nodes of a junction (:func:`junctions`) the jump
+    is integrated by the cuts of its search instead (:func:`_by_cuts`).
 
     Parameters
     ----------
@@ -939,27 +911,12 @@ def boundary_loss(found: Boundary, values, image_grad: np.ndarray, T64, settle=N
     area = edges.pixel_area(camera)
     padded = _padded(image_grad)
     total = T64.Float(0)
-    for curve, (ok, norm, _), (q, jump), phi, (start, end, inside) in zip(found.curves, found.normals, found.jumps,
-                                                                        found.junctions, found.features):
+    for curve, (ok, norm, _), (q, jump), cut_jump in zip(found.curves, found.normals, found.jumps, found.cuts):
         weight = np.linalg.norm(curve.end - curve.start, axis=1)
         seen = _seen(padded, curve.pieces)  # the loss's weight of the node's arc
         coefficient = np.einsum("kc,kc->k", seen, jump) * weight / (norm * area)
         if len(q):
-            middle = edges.project(curve.points_at(curve.phi[q] + curve.step / 2))
-            junction = edges.project(curve.points_at(phi))
-            stretch = np.linalg.norm(middle - junction, axis=1) * np.sign(curve.phi[q] + curve.step / 2 - phi)
-            g = _seen(padded, edges.pixel_pieces(middle, junction, camera))  # a stretch may cross a pixel's edge
-            np.subtract.at(coefficient, q, np.einsum("kc,kc->k", g, jump[q]) * stretch / (norm[q] * area))
-            np.add.at(coefficient, q + 1, np.einsum("kc,kc->k", g, jump[q + 1]) * stretch / (norm[q + 1] * area))
-            # a feature between the two nodes: its stretch takes its own jump in place of the node's it lies with
-            has = np.flatnonzero(np.isfinite(start))
-            if len(has):
-                owner = np.where((start[has] + end[has]) / 2 < phi[has], q[has], q[has] + 1)
-                a, b = (edges.project(curve.points_at(angle[has])) for angle in (start, end))
-                g = _seen(padded, edges.pixel_pieces(a, b, camera))
-                length = np.linalg.norm(b - a, axis=1)
-                np.add.at(coefficient, owner, np.einsum("kc,kc->k", g, inside[has] - jump[owner]) * length
-                          / (norm[owner] * area))
+            _by_cuts(coefficient, curve, q, jump, cut_jump, padded, norm, area, camera)
         coefficient = np.where(ok, coefficient, 0.0)
         used = np.flatnonzero(coefficient)
         if len(used) == 0:
@@ -968,6 +925,38 @@ def boundary_loss(found: Boundary, values, image_grad: np.ndarray, T64, settle=N
         F = FUNCTIONS[curve.kind](sx, sy, values, curve)
         total = _settled(total + dr.sum(aligned(T64.Float, coefficient[used]) * (F - dr.detach(F))), settle)
     return total
+
+
+def _by_cuts(coefficient, curve, q, jump, cut_jump, padded, norm, area, camera):
+    """Adds to the nodes' ``coefficient`` each junction's interval ``[phi_q, phi_q+1]`` integrated by the
+    jumps at its :data:`SECTIONS` - 1 cuts (``cut_jump``, :func:`junctions`' first round) and the two nodes: a
+    trapezoid per section, each cut by the pixels' boxes, and each half of the interval given to its node
+    (the velocity there is the node's) in place of that node's own jump over it.
+
+    The jump switches within a section (a 256th of a node's arc). What lies between the nodes comes in
+    whole: a stretch narrower than a node's arc whose jump is neither node's (where a silhouette comes out
+    of a sphere that it meets, its background is that sphere for a few thousandths of a pixel, seen by no
+    node: 0.6 % of a pixel), and a jump that turns steeply beside the junction (a background sphere near its
+    own silhouette, whose radiance turns as the square root of the distance: given the next node's jump, the
+    stretch between the junction and the arcs' common end left a pixel 0.33 % off; ``tests/test_edges.py``)."""
+    lo, hi = curve.phi[q], curve.phi[q + 1]
+    t = np.arange(SECTIONS + 1) / SECTIONS
+    angles = lo[:, None] + (hi - lo)[:, None] * t
+    values = np.concatenate([jump[q][:, None], cut_jump, jump[q + 1][:, None]], axis=1)  # (P, S + 1, 3)
+    points = edges.project(curve.points_at(angles.ravel())).reshape(len(q), SECTIONS + 1, 2)
+    a, b = points[:, :-1].reshape(-1, 2), points[:, 1:].reshape(-1, 2)
+    g = _seen(padded, edges.pixel_pieces(a, b, camera)).reshape(len(q), SECTIONS, 3)
+    length = np.linalg.norm(b - a, axis=1).reshape(len(q), SECTIONS)
+    mean = (values[:, :-1] + values[:, 1:]) / 2
+    part = np.einsum("psc,psc->ps", g, mean) * length
+    half = SECTIONS // 2
+    np.add.at(coefficient, q, part[:, :half].sum(axis=1) / (norm[q] * area))
+    np.add.at(coefficient, q + 1, part[:, half:].sum(axis=1) / (norm[q + 1] * area))
+    # the nodes' own halves of the interval, taken away
+    for node, (x, y) in ((q, (points[:, 0], points[:, half])), (q + 1, (points[:, half], points[:, -1]))):
+        g = _seen(padded, edges.pixel_pieces(x, y, camera))
+        np.subtract.at(coefficient, node, np.einsum("kc,kc->k", g, jump[node]) * np.linalg.norm(y - x, axis=1)
+                       / (norm[node] * area))
 
 
 def _seen(padded, pieces):
