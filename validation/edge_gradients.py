@@ -627,9 +627,9 @@ def _extremes_v(moved, dense: int = 4096) -> np.ndarray:
     for points in _curve_points(moved):
         v = _curve_v(moved, points)
         closed = np.arange(dense + 1) * (2 * np.pi / dense)
-        out.append(v(_ends(v, closed, np.isfinite(v(closed)))[0]))  # where a line stops crossing it
-        phi = closed[:-1]
-        values = v(phi)
+        around = v(closed)
+        out.append(v(_ends(v, closed, np.isfinite(around))[0]))  # where a line stops crossing it
+        phi, values = closed[:-1], around[:-1]
         for sign in (1, -1):
             a = sign * values
             left, right = np.roll(a, 1), np.roll(a, -1)

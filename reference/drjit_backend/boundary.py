@@ -663,11 +663,13 @@ def junctions(shading, found, pairs, side, T64):
     right's: one shading call per round for every junction, as a bisection of ``ROUNDS log2(SECTIONS)``
     steps places it.
 
-    Returns per curve the junctions' angles, and the first round's cuts' jumps, ``(P, SECTIONS - 1, 3)``
-    (:func:`boundary_loss` integrates each junction's interval by them, :func:`_by_cuts`)."""
+    Returns per curve the junctions' angles, and the first round's cuts: their ray slopes ``(P, SECTIONS - 1,
+    2)`` and jumps ``(P, SECTIONS - 1, 3)`` (:func:`boundary_loss` integrates each junction's interval by
+    them, :func:`_by_cuts`)."""
     curve_of = np.concatenate([np.full(len(q), c) for c, (q, _, _) in enumerate(pairs)])
     if len(curve_of) == 0:
-        return [np.zeros(0) for _ in pairs], [np.zeros((0, SECTIONS - 1, 3)) for _ in pairs]
+        return [np.zeros(0) for _ in pairs], [(np.zeros((0, SECTIONS - 1, 2)), np.zeros((0, SECTIONS - 1, 3)))
+                                              for _ in pairs]
     lo = np.concatenate([found[c].phi[q] for c, (q, _, _) in enumerate(pairs)])
     hi = np.concatenate([found[c].phi[q + 1] for c, (q, _, _) in enumerate(pairs)])
     normal = np.concatenate([n[q] for q, n, _ in pairs])
@@ -694,14 +696,15 @@ def junctions(shading, found, pairs, side, T64):
             mine = np.repeat(curve_of == c, phi.shape[1])
             seen.ravel()[mine] = _visible(found[c], inner[mine], outer[mine])
         here = np.where(seen[..., None], here, 0.0)
-        cuts.append((phi, here))
+        cuts.append((s, here))
         return ~(np.linalg.norm(here - left[:, None], axis=2) <= np.linalg.norm(here - right[:, None], axis=2))
 
     for _ in range(ROUNDS):
         lo, hi = _narrowed(lo, hi, past)
     phi = (lo + hi) / 2
-    here = cuts[0][1]  # the first round's
-    return [phi[curve_of == c] for c in range(len(pairs))], [here[curve_of == c] for c in range(len(pairs))]
+    s, here = cuts[0]  # the first round's
+    return ([phi[curve_of == c] for c in range(len(pairs))],
+            [(s[curve_of == c], here[curve_of == c]) for c in range(len(pairs))])
 
 
 def _jumps_at(shading, s, normal, side, rim, owner, T64):
@@ -743,7 +746,7 @@ class Boundary:
     i, j)``), with small kernels of its own; :func:`shade_boundary` the radiance
     (``jumps``, per curve ``(q, jump)``: the left nodes of the junctions, the
     nodes' jumps); :func:`place_junctions` the junctions' angles per curve, and
-    the jumps at the cuts of their intervals (``cuts``, per curve ``(P, SECTIONS - 1, 3)``);
+    the cuts of their intervals (``cuts``, per curve their ray slopes and jumps, :func:`junctions`);
     :func:`shade_correction` the radiance's derivative
     in ``z`` at the windows' points, all windows' in order (``derivatives``,
     :meth:`Shading.launch_derivatives`' arrays, read by :func:`on_host`).
@@ -911,12 +914,12 @@ def boundary_loss(found: Boundary, values, image_grad: np.ndarray, T64, settle=N
     area = edges.pixel_area(camera)
     padded = _padded(image_grad)
     total = T64.Float(0)
-    for curve, (ok, norm, _), (q, jump), cut_jump in zip(found.curves, found.normals, found.jumps, found.cuts):
+    for curve, (ok, norm, _), (q, jump), cut in zip(found.curves, found.normals, found.jumps, found.cuts):
         weight = np.linalg.norm(curve.end - curve.start, axis=1)
         seen = _seen(padded, curve.pieces)  # the loss's weight of the node's arc
         coefficient = np.einsum("kc,kc->k", seen, jump) * weight / (norm * area)
         if len(q):
-            _by_cuts(coefficient, curve, q, jump, cut_jump, padded, norm, area, camera)
+            _by_cuts(coefficient, curve, q, jump, cut, padded, norm, area, camera)
         coefficient = np.where(ok, coefficient, 0.0)
         used = np.flatnonzero(coefficient)
         if len(used) == 0:
@@ -927,11 +930,11 @@ def boundary_loss(found: Boundary, values, image_grad: np.ndarray, T64, settle=N
     return total
 
 
-def _by_cuts(coefficient, curve, q, jump, cut_jump, padded, norm, area, camera):
+def _by_cuts(coefficient, curve, q, jump, cut, padded, norm, area, camera):
     """Adds to the nodes' ``coefficient`` each junction's interval ``[phi_q, phi_q+1]`` integrated by the
-    jumps at its :data:`SECTIONS` - 1 cuts (``cut_jump``, :func:`junctions`' first round) and the two nodes: a
-    trapezoid per section, each cut by the pixels' boxes, and each half of the interval given to its node
-    (the velocity there is the node's) in place of that node's own jump over it.
+    jumps at its :data:`SECTIONS` - 1 cuts (``cut``, their ray slopes and jumps from :func:`junctions`' first
+    round) and the two nodes: a trapezoid per section, each cut by the pixels' boxes, and each half of the
+    interval given to its node (the velocity there is the node's) in place of that node's own jump over it.
 
     The jump switches within a section (a 256th of a node's arc). What lies between the nodes comes in
     whole: a stretch narrower than a node's arc whose jump is neither node's (where a silhouette comes out
@@ -939,11 +942,9 @@ def _by_cuts(coefficient, curve, q, jump, cut_jump, padded, norm, area, camera):
     node: 0.6 % of a pixel), and a jump that turns steeply beside the junction (a background sphere near its
     own silhouette, whose radiance turns as the square root of the distance: given the next node's jump, the
     stretch between the junction and the arcs' common end left a pixel 0.33 % off; ``tests/test_edges.py``)."""
-    lo, hi = curve.phi[q], curve.phi[q + 1]
-    t = np.arange(SECTIONS + 1) / SECTIONS
-    angles = lo[:, None] + (hi - lo)[:, None] * t
+    cut_s, cut_jump = cut
     values = np.concatenate([jump[q][:, None], cut_jump, jump[q + 1][:, None]], axis=1)  # (P, S + 1, 3)
-    points = edges.project(curve.points_at(angles.ravel())).reshape(len(q), SECTIONS + 1, 2)
+    points = np.concatenate([curve.s[q][:, None], cut_s, curve.s[q + 1][:, None]], axis=1)
     a, b = points[:, :-1].reshape(-1, 2), points[:, 1:].reshape(-1, 2)
     g = _seen(padded, edges.pixel_pieces(a, b, camera)).reshape(len(q), SECTIONS, 3)
     length = np.linalg.norm(b - a, axis=1).reshape(len(q), SECTIONS)
